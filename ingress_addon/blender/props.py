@@ -36,8 +36,9 @@ def _preset_items() -> list[tuple[str, str, str, int]]:
     items = []
     for number, (name, layout) in enumerate(core_layout.PRESETS.items(), start=1):
         label = PRESET_LABELS.get(name, name.replace("_", " ").title())
-        items.append((name, label, f"The paper's {label.split(': ')[-1].lower()}: d = {layout.d * 1000:.0f} mm, "
-                      f"s = {layout.s * 1000:+.0f} mm", number))
+        kind = label.split(": ")[-1].lower()
+        description = f"The paper's {kind}: d = {layout.d * 1000:.0f} mm, s = {layout.s * 1000:+.0f} mm"
+        items.append((name, label, description, number))
     items.append((CUSTOM, "Custom", "Values typed in by hand", 0))
     return items
 
@@ -59,8 +60,8 @@ LENGTH_PROPS: tuple[tuple[str, str, str], ...] = (
     ("door_width", "Door Width", "Clear width of the door opening between the pillars"),
     ("seat_base_height", "Seat Base Height", "Seat cushion top above the ground when s = 0"),
     ("floor_height", "Floor Height", "Car floor (where the feet land) above the ground"),
-    ("seat_inboard", "Seat Inboard", "Distance of the seat cushion centre from the door plane, into the car"),
-    ("seat_fore_aft", "Seat Fore/Aft", "Seat cushion centre along the car's forward axis, from the door centre"),
+    ("seat_inboard", "Seat Inboard", "Distance of the seat cushion centre from the door plane into the car"),
+    ("seat_fore_aft", "Seat Fore/Aft", "Seat cushion centre along the car, forward of the door centre"),
 )
 assert {name for name, _, _ in LENGTH_PROPS} == set(core_layout.LENGTH_FIELDS), "LENGTH_PROPS out of date"
 

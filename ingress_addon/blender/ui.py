@@ -111,7 +111,8 @@ class INGRESS_PT_mockup(SubPanel, bpy.types.Panel):
 
         row = layout.row(align=True)
         row.enabled = error is None
-        row.operator("ingress.build_mockup", text="Update Mock-up" if built else "Build Mock-up", icon="MESH_CUBE")
+        text = "Update Mock-up" if built else "Build Mock-up"
+        row.operator("ingress.build_mockup", text=text, icon="MESH_CUBE")
         if built is not None:
             layout.operator("ingress.remove_mockup", icon="TRASH")
 
