@@ -1,0 +1,117 @@
+"""`demo [--out DIR]`: the README's main job.
+
+For now: build the extension zips (when run from a source checkout) and write one .blend per layout
+preset with the car mock-up.  The pipeline grows by appending steps to STEPS: each step is a function
+`step(args, out_dir, report) -> None` that writes its files under out_dir and records them in the
+report dict (saved as report.json at the end).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from ..core import layout as core_layout
+from . import CliError, blender_session
+
+PACKAGE_DIR = Path(__file__).resolve().parent.parent
+SOURCE_ROOT = PACKAGE_DIR.parent
+BUILD_SCRIPT = SOURCE_ROOT / "tools" / "build.py"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("out/demo"),
+                        help="output folder (default: out/demo)")
+    parser.add_argument("--no-build", action="store_true", help="skip building the extension zips")
+    parser.add_argument("--preset", action="append", dest="presets", choices=list(core_layout.PRESETS),
+                        help="only this layout preset (repeatable; default: all four)")
+
+
+def step_extension(args: argparse.Namespace, out: Path, report: dict) -> None:
+    """Build and validate the extension zips into OUT/extension (needs the source checkout)."""
+    if args.no_build:
+        report["extension"] = {"skipped": "--no-build"}
+        return
+    if not BUILD_SCRIPT.is_file():
+        report["extension"] = {"skipped": f"no build script at {BUILD_SCRIPT} (not a source checkout)"}
+        return
+    target = out / "extension"
+    proc = subprocess.run([sys.executable, str(BUILD_SCRIPT), "--out", str(target)], text=True,
+                          capture_output=True)
+    sys.stdout.write(proc.stdout)
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["failed"])[-1]
+        raise CliError(f"{BUILD_SCRIPT}: {last}")
+    report["extension"] = {"zips": sorted(str(p) for p in target.glob("*.zip"))}
+
+
+def _add_camera_and_light(bpy, scene) -> None:
+    """A camera outside the door looking in, and a sun: enough to look at or render the mock-up."""
+    cam_data = bpy.data.cameras.new("Ingress Camera")
+    cam_data.lens = 28.0
+    cam = bpy.data.objects.new("Ingress Camera", cam_data)
+    cam.location = (2.6, -3.6, 1.6)
+    cam.rotation_euler = (1.30, 0.0, 0.62)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    sun_data = bpy.data.lights.new("Ingress Sun", type="SUN")
+    sun_data.energy = 3.0
+    sun = bpy.data.objects.new("Ingress Sun", sun_data)
+    sun.rotation_euler = (0.7, 0.2, 0.6)
+    scene.collection.objects.link(sun)
+
+
+def step_mockups(args: argparse.Namespace, out: Path, report: dict) -> None:
+    """One .blend per layout preset: the mock-up, the layout stored in the scene, a camera and a sun."""
+    names = args.presets or list(core_layout.PRESETS)
+    files = {}
+    with blender_session() as bpy:
+        from ..blender import mockup_scene, props
+
+        for name in names:
+            bpy.ops.wm.read_homefile(use_empty=True)
+            scene = bpy.context.scene
+            scene.name = name
+            props.store_layout(scene, core_layout.preset(name))
+            layout = props.layout_from_scene(scene)  # the operator's path: scene values -> layout
+            mockup_scene.build_mockup(scene, layout)
+            _add_camera_and_light(bpy, scene)
+            path = (out / f"mockup_{name}.blend").resolve()
+            bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False)
+            if not path.is_file():
+                raise CliError(f"{path}: Blender did not write the file")
+            files[name] = str(path)
+            print(f"demo: wrote {path}")
+        bpy.ops.wm.read_homefile(use_empty=True)
+    report["mockups"] = {"files": files, "layouts_mm": {n: core_layout.preset(n).to_mm_dict() for n in names}}
+
+
+STEPS: list[tuple[str, Callable[[argparse.Namespace, Path, dict], None]]] = [
+    ("extension", step_extension),
+    ("mockups", step_mockups),
+]
+
+
+def run(args: argparse.Namespace) -> int:
+    out: Path = args.out.resolve()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"{out}: cannot create the output folder ({exc.strerror})") from None
+    report: dict = {"out": str(out)}
+    for i, (name, step) in enumerate(STEPS, start=1):
+        start = time.perf_counter()
+        print(f"demo: [{i}/{len(STEPS)}] {name} ...", flush=True)
+        step(args, out, report)
+        print(f"demo: [{i}/{len(STEPS)}] {name} done in {time.perf_counter() - start:.1f} s", flush=True)
+    tmp = out / ".report.json.tmp"
+    tmp.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    os.replace(tmp, out / "report.json")
+    print(f"demo: done; see {out / 'report.json'}")
+    return 0

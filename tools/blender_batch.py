@@ -1,0 +1,17 @@
+"""Run the batch interface inside Blender:  blender -b --python tools/blender_batch.py -- COMMAND ...
+
+Same commands and behaviour as `python -m ingress_addon COMMAND ...` (see ingress_addon/cli); this
+script only puts the repository on sys.path and passes the arguments after `--`.
+"""
+
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from ingress_addon.cli import main  # noqa: E402
+
+argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+sys.exit(main(argv))
