@@ -89,7 +89,8 @@ class MotionEntry:
 
     ``id`` is what names the motion to the user (the action name in Blender, the file path in the
     CLI); ``stamp`` is the library's event-version stamp (anything with a stable ``str``);
-    ``problems`` non-empty means "leave it out" (the reasons are shown in the warning).
+    ``problems`` non-empty means "leave it out" (the reasons are shown in the warning);
+    ``events`` ({event: frame}) and ``source`` (file path) are kept in the map for synthesis.
     """
 
     id: str
@@ -98,6 +99,8 @@ class MotionEntry:
     layout: str = ""
     stamp: str = ""
     problems: tuple[str, ...] = ()
+    events: dict[str, float] | None = None
+    source: str = ""
 
 
 def entry_from_motion(
@@ -109,6 +112,7 @@ def entry_from_motion(
     layout: str = "",
     stamp: Any = "",
     problems: Sequence[str] = (),
+    source: str = "",
 ) -> MotionEntry:
     """Compute a motion's 144-D feature into an entry.
 
@@ -127,7 +131,9 @@ def entry_from_motion(
         except FeatureError as exc:
             raise MapInputError(f"{motion_id}: cannot compute the motion feature: {_strip(exc)}",
                                 motion_id) from None
-    return MotionEntry(motion_id, feature, str(label or ""), str(layout or ""), str(stamp), tuple(probs))
+    ev = {e: float(events[e]) for e in EVENTS if events.get(e) is not None}
+    return MotionEntry(motion_id, feature, str(label or ""), str(layout or ""), str(stamp), tuple(probs),
+                       ev, str(source or ""))
 
 
 def _strip(exc: Exception) -> str:
@@ -137,7 +143,8 @@ def _strip(exc: Exception) -> str:
 
 @dataclass
 class TrainingSet:
-    """Validated training data: features (N x D) and, per row, id, label, layout and event stamp.
+    """Validated training data: features (N x D) and, per row, id, label, layout, event stamp,
+    event frames and source file (the last two may be empty).
 
     ``excluded`` maps the ids left out to the reason; ``warnings`` are the user-facing messages
     (left-out motions, identical motions).  Build it with ``build_training_set``.
@@ -150,6 +157,16 @@ class TrainingSet:
     stamps: list[str]
     excluded: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    events: list[dict[str, float]] = field(default_factory=list)
+    sources: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        n = self.n
+        self.events = list(self.events) or [{} for _ in range(n)]
+        self.sources = list(self.sources) or ["" for _ in range(n)]
+        if not (len(self.ids) == len(self.labels) == len(self.layouts) == len(self.stamps)
+                == len(self.events) == len(self.sources) == n):
+            raise ValueError("training set: per-motion lists do not match the number of features")
 
     @property
     def n(self) -> int:
@@ -192,7 +209,7 @@ def build_training_set(entries: Iterable[MotionEntry], *, min_motions: int = MIN
                 f"{e.id}: the motion feature contains NaN or infinite values "
                 f"({bad.size} of {f.shape[0]}, first at index {int(bad[0])}"
                 f"{_feature_name(int(bad[0]), f.shape[0])})", e.id)
-        usable.append(MotionEntry(e.id, f, e.label, e.layout, e.stamp, ()))
+        usable.append(MotionEntry(e.id, f, e.label, e.layout, e.stamp, (), dict(e.events or {}), e.source))
 
     warnings: list[str] = []
     if excluded:
@@ -230,6 +247,8 @@ def build_training_set(entries: Iterable[MotionEntry], *, min_motions: int = MIN
         stamps=[e.stamp for e in usable],
         excluded=excluded,
         warnings=warnings,
+        events=[dict(e.events or {}) for e in usable],
+        sources=[e.source for e in usable],
     )
 
 
@@ -252,7 +271,8 @@ class MotionMap:
 
     ``latent`` (N x 2) is the map position of every motion (row order = ``ids``); ``feature_mean``
     (D,) and ``feature_scale`` (scalar) are the feature scaling (module docstring); ``stamps`` the
-    event-version stamp of each motion at training time.  Treat it as immutable.
+    event-version stamp of each motion at training time, ``events`` its event frames ({event:
+    frame}, possibly empty) and ``sources`` its file ("" if unknown).  Treat it as immutable.
     """
 
     model: _gplvm.GPLVM
@@ -266,6 +286,16 @@ class MotionMap:
     max_iters: int = DEFAULT_MAX_ITERS
     excluded: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    events: list[dict[str, float]] = field(default_factory=list)
+    sources: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        n = self.model.n
+        self.events = list(self.events) or [{} for _ in range(n)]
+        self.sources = list(self.sources) or ["" for _ in range(n)]
+        if not (len(self.ids) == len(self.labels) == len(self.layouts) == len(self.stamps)
+                == len(self.events) == len(self.sources) == n):
+            raise ValueError("motion map: per-motion lists do not match the model's size")
 
     # ------------------------------------------------------------ basics
     @property
@@ -419,6 +449,8 @@ class MotionMap:
             "max_iters": int(self.max_iters),
             "excluded": dict(self.excluded),
             "warnings": list(self.warnings),
+            "events": [dict(e) for e in self.events],
+            "sources": list(self.sources),
             "gplvm": self.model.to_dict(),
         }
 
@@ -439,10 +471,13 @@ class MotionMap:
             stamps = [str(v) for v in data["stamps"]]
             mean = np.array(data["feature_mean"], dtype=float)
             scale = float(data["feature_scale"])
+            events = [{str(k): float(v) for k, v in dict(e).items()} for e in data.get("events", [])]
+            sources = [str(v) for v in data.get("sources", [])]
         except (KeyError, TypeError) as exc:
             raise ValueError(f"saved motion map is incomplete: {exc}") from exc
         n = model.n
-        if not (len(ids) == len(labels) == len(layouts) == len(stamps) == n):
+        if not (len(ids) == len(labels) == len(layouts) == len(stamps) == n
+                and len(events) in (0, n) and len(sources) in (0, n)):
             raise ValueError("saved motion map: per-motion lists do not match the model's size")
         if mean.shape != (model.train.shape[1],) or not scale > 0.0 or model.latent_dim != 2:
             raise ValueError("saved motion map: inconsistent feature scaling or latent size")
@@ -450,7 +485,7 @@ class MotionMap:
                    feature_mean=mean, feature_scale=scale, seed=int(data.get("seed", 0)),
                    max_iters=int(data.get("max_iters", DEFAULT_MAX_ITERS)),
                    excluded={str(k): str(v) for k, v in dict(data.get("excluded", {})).items()},
-                   warnings=[str(w) for w in data.get("warnings", [])])
+                   warnings=[str(w) for w in data.get("warnings", [])], events=events, sources=sources)
 
 
 # --------------------------------------------------------------------------------------------
@@ -487,4 +522,5 @@ def train_map(
     model = _gplvm.GPLVM.fit(scaled, 2, max_iters=int(max_iters), seed=int(seed), callback=callback)
     return MotionMap(model=model, ids=list(ts.ids), labels=list(ts.labels), layouts=list(ts.layouts),
                      stamps=list(ts.stamps), feature_mean=mean, feature_scale=scale, seed=int(seed),
-                     max_iters=int(max_iters), excluded=dict(ts.excluded), warnings=list(ts.warnings))
+                     max_iters=int(max_iters), excluded=dict(ts.excluded), warnings=list(ts.warnings),
+                     events=[dict(e) for e in ts.events], sources=list(ts.sources))

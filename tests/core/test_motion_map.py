@@ -44,7 +44,7 @@ def synthetic_entries(n: int = 12) -> list[motion_map.MotionEntry]:
         g = i % 2
         out.append(motion_map.entry_from_motion(f"clip_{i:02d}.bvh", synthetic_motion(i, g), EVENT_FRAMES,
                                        label=("A_head_first", "B_hips_first")[g],
-                                       layout=f"car{i % 4 + 1}", stamp=1))
+                                       layout=f"car{i % 4 + 1}", stamp=1, source=f"/data/clip_{i:02d}.bvh"))
     return out
 
 
@@ -174,6 +174,8 @@ def test_json_round_trip(trained):
     np.testing.assert_array_equal(back.latent, trained.latent)
     np.testing.assert_array_equal(back.feature_mean, trained.feature_mean)
     assert back.feature_scale == trained.feature_scale and back.ids == trained.ids
+    assert back.events == trained.events and back.events[3] == {e: float(f) for e, f in EVENT_FRAMES.items()}
+    assert back.sources[3] == "/data/clip_03.bvh"
     pts = np.array([[0.1, -0.2], [1.0, 0.5]])
     np.testing.assert_array_equal(back.variance(pts), trained.variance(pts))
     np.testing.assert_array_equal(back.weights(pts), trained.weights(pts))
