@@ -1,0 +1,676 @@
+"""Gaussian-process latent variable model (Lawrence 2004/2005): the 2-D map of METHOD.md section 5.
+
+Pure numpy/scipy (never imports bpy) and works on any N x D array.
+
+Model
+-----
+The rows of Y (N x D) are centred (the column mean is stored in ``mean``) and, only if
+``scale=True``, divided by the column standard deviation (stored in ``scale``; columns with zero
+spread keep scale 1).  Default ``scale=False``: the motion features share units, and PCA of the
+centred, unscaled oil-flow data reproduces Lawrence's reference (20 / 162 1-NN errors), while
+scaling it does not (38 / 264).  Every column of the normalised data Yn is an independent GP over
+the latent points X (N x q) with the kernel::
+
+    k(x, x') = a exp(-|x - x'|^2 / (2 l^2)) + b + w [x is x']      (RBF + bias + white)
+
+The fit maximises log p(Yn | X, theta) + log N(X | 0, I / prior_precision) jointly over X and the
+log-parametrised hyper-parameters theta = (log a, log l, log b, log w) with L-BFGS-B and analytic
+gradients.  X starts at the PCA projection, rescaled so that the first component has unit standard
+deviation (the aspect ratio of the components is kept; the N(0, I) prior then acts at the scale
+of the data's main spread).  Everything is deterministic: PCA signs are fixed by convention and
+``seed`` only drives ``init="random"``.
+
+Fixed global settings (chosen once, documented, not tuned per data set): prior_precision = 1,
+initial a = mean column variance of Yn, l = 1, b = 0.1 a, w = 0.1 a, max_iters = 1000 L-BFGS-B
+iterations, bounds on every log-parameter (w >= 1e-6 a0) so that K stays positive definite.
+
+Robustness: NaN / inf in Y raises ValueError; the Cholesky factorisation falls back to a
+geometrically increasing jitter (1e-10 .. 1e-1 of the mean diagonal) and then to an eigenvalue
+clip; identical rows are fine (the white term keeps K positive definite).
+
+Blend weights for synthesis (METHOD.md section 6)
+-------------------------------------------------
+``weights(r, smoothing)`` returns s = w + (1 - sum w) / N with w = K^-1 k(r), k(r) the noise-free
+cross-covariance (RBF + bias).  With centred features, s @ Y equals the posterior mean ``predict``.
+
+* ``smoothing=True``: K includes the white term.  At a training point r_i the blend reproduces
+  row i only up to the fitted noise (on oil_100 the relative error is ~0.1-0.2; see the tests).
+* ``smoothing=False`` (interpolating): K excludes the white term and is inverted through its
+  eigen-decomposition with the eigenvalues floored at ``interp_floor`` (default 1e-9) times the
+  largest one -- a pseudo-inverse that stays bounded when two motions nearly coincide (two
+  identical latent points get the average of their rows instead of an infinite weight).  At a
+  training point the blend reproduces the row to ~1e-6 relative or better on the measured data.
+
+Recommendation: synthesis should use the interpolating weights with the conditioning floor.  The
+group's own measured motions are then reproduced at their own points (a user who clicks on a
+motion gets that motion, not a noise-shrunk average of its neighbours), which the smoothing
+weights do not do; the floor bounds the weights where motions nearly coincide.  The price is
+larger and more often negative weights between points, which the link-length correction of
+section 6 absorbs; the smoothing weights remain available, e.g. for a preview.  The measured
+figures behind this choice are in benchmarks/results/gplvm.md.
+
+References: N. D. Lawrence, NIPS 2004; JMLR 6 (2005) 1783-1816.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import linalg, optimize
+from scipy.linalg import lapack
+from scipy.spatial.distance import cdist
+
+__all__ = [
+    "Cancelled",
+    "GPLVM",
+    "loo_nn_errors",
+    "pca",
+    "variance_grid",
+]
+
+FORMAT_NAME = "ingress_addon.gplvm"
+FORMAT_VERSION = 1
+_LOG_2PI = math.log(2.0 * math.pi)
+
+ProgressCallback = Callable[[int, float], bool | None]
+
+
+class Cancelled(Exception):  # noqa: N818 (the name callers catch: "fit was cancelled")
+    """Raised by ``GPLVM.fit`` when the progress callback asks to stop; no model is returned."""
+
+
+# --------------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _as_data(y: Any, name: str = "Y") -> np.ndarray:
+    """Validate an N x D float array (N >= 2, finite) and return a float64 copy."""
+    arr = np.array(y, dtype=float)
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D array (N x D), got shape {arr.shape}")
+    if arr.shape[0] < 2 or arr.shape[1] < 1:
+        raise ValueError(f"{name} needs at least 2 rows and 1 column, got shape {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        rows = np.unique(np.nonzero(bad)[0])
+        shown = ", ".join(str(r) for r in rows[:10]) + (" ..." if rows.size > 10 else "")
+        raise ValueError(f"{name} contains NaN or infinite values (rows {shown})")
+    return arr
+
+
+def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distances between the rows of a and b (exact for small q)."""
+    d = np.zeros((a.shape[0], b.shape[0]))
+    for k in range(a.shape[1]):
+        diff = a[:, k, None] - b[None, :, k]
+        d += diff * diff
+    return d
+
+
+def robust_cholesky(k: np.ndarray) -> tuple[np.ndarray, float]:
+    """Lower Cholesky factor of a symmetric matrix that should be positive definite.
+
+    Tries plain Cholesky, then adds jitter 1e-10, 1e-9, ..., 1e-1 times the mean diagonal, then
+    clips the eigenvalues at 1e-6 times the largest.  Returns (L, jitter added) -- jitter is -1.0
+    when the eigen-clip was needed.  Raises ValueError if k is not finite.
+    """
+    if not np.all(np.isfinite(k)):
+        raise ValueError("covariance matrix contains NaN or infinite values")
+    try:
+        return linalg.cholesky(k, lower=True, check_finite=False), 0.0
+    except linalg.LinAlgError:
+        pass
+    scale = float(np.mean(np.abs(np.diag(k))))
+    scale = scale if scale > 0.0 else 1.0
+    eye = np.eye(k.shape[0])
+    for e in range(-10, 0):
+        jitter = scale * 10.0**e
+        try:
+            return linalg.cholesky(k + jitter * eye, lower=True, check_finite=False), jitter
+        except linalg.LinAlgError:
+            continue
+    lam, vec = linalg.eigh(k)
+    lam = np.maximum(lam, 1e-6 * max(float(lam.max()), scale))
+    k2 = (vec * lam) @ vec.T
+    return linalg.cholesky(0.5 * (k2 + k2.T), lower=True, check_finite=False), -1.0
+
+
+def _chol_inverse(chol: np.ndarray) -> np.ndarray:
+    """Full symmetric inverse from a lower Cholesky factor (LAPACK dpotri)."""
+    inv, info = lapack.dpotri(chol, lower=1)
+    if info != 0:  # pragma: no cover - only on a singular factor
+        raise linalg.LinAlgError(f"dpotri failed (info={info})")
+    return np.tril(inv) + np.tril(inv, -1).T
+
+
+def pca(y: Any, q: int = 2) -> np.ndarray:
+    """Project the centred (unscaled) rows of y onto their q principal components (N x q).
+
+    Sign convention: the largest-magnitude loading of every component is positive, so the result
+    does not depend on the LAPACK build.  Components beyond rank(y) are zero.
+    """
+    arr = _as_data(y)
+    if q < 1:
+        raise ValueError(f"q must be >= 1, got {q}")
+    yc = arr - arr.mean(axis=0)
+    _, _, vt = np.linalg.svd(yc, full_matrices=False)
+    vt = vt[:q]
+    sign = np.sign(vt[np.arange(vt.shape[0]), np.argmax(np.abs(vt), axis=1)])
+    sign[sign == 0] = 1.0
+    proj = yc @ (vt * sign[:, None]).T
+    if proj.shape[1] < q:
+        proj = np.hstack([proj, np.zeros((proj.shape[0], q - proj.shape[1]))])
+    return proj
+
+
+def loo_nn_errors(x: Any, labels: Any) -> int:
+    """Leave-one-out 1-nearest-neighbour classification errors in latent space (Euclidean).
+
+    Ties go to the lowest index.  This is the metric of Lawrence (2005), tables 2 and 3.
+    """
+    pts = np.asarray(x, dtype=float)
+    lab = np.asarray(labels)
+    if pts.ndim != 2 or lab.shape != (pts.shape[0],):
+        raise ValueError(f"need x (N x q) and labels (N,), got {pts.shape} and {lab.shape}")
+    d = _sqdist(pts, pts)
+    np.fill_diagonal(d, np.inf)
+    return int(np.count_nonzero(lab[np.argmin(d, axis=1)] != lab))
+
+
+# --------------------------------------------------------------------------------------------
+# objective
+# --------------------------------------------------------------------------------------------
+
+
+def _factor_inverse(k: np.ndarray) -> tuple[float, np.ndarray]:
+    """(log det K, K^-1) of a covariance matrix; k is overwritten.  The fast path is plain LAPACK
+    (potrf + potri, about 4x cheaper than scipy.linalg wrappers at N = 100); if K is not numerically
+    positive definite it falls back to ``robust_cholesky``."""
+    n = k.shape[0]
+    chol, info = lapack.dpotrf(k, lower=1, clean=1, overwrite_a=0)
+    if info != 0:
+        chol, _ = robust_cholesky(k)
+    logdet = 2.0 * float(np.sum(np.log(np.diag(chol))))
+    inv, info = lapack.dpotri(chol, lower=1, overwrite_c=1)
+    if info != 0:  # pragma: no cover - only on a singular factor
+        raise linalg.LinAlgError(f"dpotri failed (info={info})")
+    inv += inv.T  # the upper triangle is zero (clean factor)
+    inv.flat[:: n + 1] *= 0.5
+    return logdet, inv
+
+
+def _neg_log_posterior(
+    x: np.ndarray, log_theta: np.ndarray, yn: np.ndarray, prior_precision: float
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """-log p(Yn | X, theta) - log N(X | 0, I/prior_precision), and its gradients (X, log theta).
+
+    With K = a E + b + w I, E_ij = exp(-r_ij^2 / 2 l^2) and G = dL/dK = (alpha alpha^T - D K^-1) / 2
+    (alpha = K^-1 Yn): dL/dlog a = sum(G * aE), dL/dlog l = sum(G * aE * r^2) / l^2,
+    dL/dlog b = b sum(G), dL/dlog w = w tr(G), dL/dx_i = -2/l^2 sum_j (G * aE)_ij (x_i - x_j).
+    """
+    n, d = yn.shape
+    q = x.shape[1]
+    a, ell, b, w = np.exp(log_theta)
+    r2 = cdist(x, x, "sqeuclidean") if x.shape[0] > 1 else np.zeros((1, 1))
+    krbf = np.multiply(r2, -0.5 / (ell * ell))
+    np.exp(krbf, out=krbf)
+    krbf *= a
+    k = krbf + b
+    k.flat[:: n + 1] += w
+    logdet, kinv = _factor_inverse(k)
+    alpha = kinv @ yn
+    nll = 0.5 * (d * logdet + float(np.vdot(alpha, yn)) + n * d * _LOG_2PI)
+    nll += 0.5 * prior_precision * float(np.vdot(x, x))
+    nll += 0.5 * n * q * (_LOG_2PI - math.log(prior_precision))
+    g = alpha @ alpha.T
+    g -= d * kinv
+    g *= 0.5
+    m = g * krbf
+    msum = m.sum(axis=1)
+    grad_log = -np.array(
+        [
+            float(msum.sum()),
+            float(np.vdot(m, r2)) / (ell * ell),
+            b * float(g.sum()),
+            w * float(np.trace(g)),
+        ]
+    )
+    grad_x = (2.0 / (ell * ell)) * (msum[:, None] * x - m @ x)
+    grad_x += prior_precision * x
+    return nll, grad_x, grad_log
+
+
+# --------------------------------------------------------------------------------------------
+# model
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class GPLVM:
+    """A fitted GPLVM.  Build one with ``GPLVM.fit(Y)``; treat it as immutable.
+
+    Attributes: ``latent`` (N x q latent points), ``rbf_variance`` a, ``lengthscale`` l,
+    ``bias_variance`` b, ``white_variance`` w, ``mean`` (D,), ``scale`` (D,), ``train`` (the
+    normalised training rows Yn = (Y - mean) / scale), ``prior_precision``, ``interp_floor``
+    (relative eigenvalue floor of the interpolating weights) and ``info`` (optimiser report).
+    """
+
+    latent: np.ndarray
+    train: np.ndarray
+    mean: np.ndarray
+    scale: np.ndarray
+    rbf_variance: float
+    lengthscale: float
+    bias_variance: float
+    white_variance: float
+    prior_precision: float = 0.1
+    interp_floor: float = 1e-9
+    info: dict[str, Any] = field(default_factory=dict)
+    _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # private read-only copies: the cached factorisations must never go stale
+        for name in ("latent", "train", "mean", "scale"):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
+
+    # ---------------------------------------------------------------- fitting
+    @classmethod
+    def fit(
+        cls,
+        y: Any,
+        latent_dim: int = 2,
+        *,
+        max_iters: int = 1000,
+        prior_precision: float = 0.1,
+        scale: bool = False,
+        init: str = "pca",
+        init_latent: Any = None,
+        seed: int = 0,
+        callback: ProgressCallback | None = None,
+        interp_floor: float = 1e-9,
+        fit_lengthscale: bool = False,
+        lengthscale: float = 1.0,
+        gtol: float = 1e-6,
+        ftol: float = 1e-10,
+        maxcor: int = 10,
+    ) -> GPLVM:
+        """Fit a GPLVM to the rows of y (N x D) and return a new model.
+
+        ``init``: "pca" (default) or "random" (N(0, I) drawn with ``seed``); ``init_latent``
+        (N x q) overrides both.  ``callback(iteration, neg_log_posterior)`` is called after every
+        L-BFGS-B iteration; returning False raises ``Cancelled`` (an exception raised by the
+        callback propagates unchanged).  Either way nothing is returned, so no half-fitted model
+        can exist.  ``max_iters`` caps the L-BFGS-B iterations.
+        """
+        arr = _as_data(y)
+        n, d = arr.shape
+        if latent_dim < 1:
+            raise ValueError(f"latent_dim must be >= 1, got {latent_dim}")
+        if not prior_precision > 0.0:
+            raise ValueError(f"prior_precision must be > 0, got {prior_precision}")
+        if max_iters < 0:
+            raise ValueError(f"max_iters must be >= 0, got {max_iters}")
+        mean = arr.mean(axis=0)
+        yc = arr - mean
+        col_scale = np.ones(d)
+        if scale:
+            sd = yc.std(axis=0)
+            col_scale = np.where(sd > 0.0, sd, 1.0)
+        yn = yc / col_scale
+        q = latent_dim
+
+        if init_latent is not None:
+            x0 = np.array(init_latent, dtype=float)
+            if x0.shape != (n, q) or not np.all(np.isfinite(x0)):
+                raise ValueError(f"init_latent must be a finite {n} x {q} array")
+        elif init == "pca":
+            x0 = pca(yn, q)
+            sd0 = float(x0[:, 0].std())
+            x0 = x0 / sd0 if sd0 > 0.0 else x0
+        elif init == "random":
+            x0 = np.random.default_rng(seed).standard_normal((n, q))
+        else:
+            raise ValueError(f"init must be 'pca' or 'random', got {init!r}")
+
+        var0 = float(np.mean(yn * yn))
+        var0 = var0 if var0 > 0.0 else 1.0
+        theta0 = np.log([var0, lengthscale, 0.1 * var0, 0.1 * var0])
+        # Unbounded L-BFGS-B in log space: bounds, even inactive ones, change the L-BFGS-B path
+        # (measured on oil_100: a worse local optimum, 600.5 vs 628.4 nats).  A fixed lengthscale
+        # is left out of the vector.  The log-parameters are clipped inside the objective to
+        # +-40 around their start only as a guard against overflow; the optimum is far inside.
+        free = np.array([True, fit_lengthscale, True, True])
+        lo, hi = theta0 - 40.0, theta0 + 40.0
+        nx = n * q
+
+        def unpack(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            theta = theta0.copy()
+            theta[free] = p[nx:]
+            return p[:nx].reshape(n, q), np.clip(theta, lo, hi)
+
+        last: dict[str, Any] = {}
+
+        def fun(p: np.ndarray) -> tuple[float, np.ndarray]:
+            f, gx, gt = _neg_log_posterior(*unpack(p), yn, prior_precision)
+            last["p"], last["f"] = p.copy(), f
+            return f, np.concatenate([gx.ravel(), gt[free]])
+
+        counter = [0]
+
+        def on_iter(p: np.ndarray) -> None:
+            counter[0] += 1
+            if callback is None:
+                return
+            f = last["f"] if np.array_equal(last.get("p"), p) else fun(p)[0]
+            if callback(counter[0], float(f)) is False:
+                raise Cancelled(f"GPLVM fit cancelled at iteration {counter[0]}")
+
+        p0 = np.concatenate([x0.ravel(), theta0[free]])
+        if max_iters == 0:  # scipy would still take one step
+            res = optimize.OptimizeResult(
+                x=p0, fun=fun(p0)[0], nit=0, nfev=1, success=False, message="max_iters=0"
+            )
+        else:
+            res = optimize.minimize(
+                fun,
+                p0,
+                jac=True,
+                method="L-BFGS-B",
+                callback=on_iter,
+                options={
+                    "maxiter": int(max_iters),
+                    "maxfun": max(15000, 4 * int(max_iters)),
+                    "gtol": gtol,
+                    "ftol": ftol,
+                    "maxcor": maxcor,
+                },
+            )
+        x_opt, theta_opt = unpack(res.x)
+        a, ell, b, w = (float(v) for v in np.exp(theta_opt))
+        info = {
+            "iterations": int(res.nit),
+            "evaluations": int(res.nfev),
+            "converged": bool(res.success),
+            "message": str(res.message),
+            "neg_log_posterior": float(res.fun),
+            "max_iters": int(max_iters),
+            "init": "given" if init_latent is not None else init,
+        }
+        return cls(
+            latent=x_opt,
+            train=yn,
+            mean=mean,
+            scale=col_scale,
+            rbf_variance=a,
+            lengthscale=ell,
+            bias_variance=b,
+            white_variance=w,
+            prior_precision=float(prior_precision),
+            interp_floor=float(interp_floor),
+            info=info,
+        )
+
+    # ---------------------------------------------------------------- basics
+    @property
+    def n(self) -> int:
+        """Number of training rows."""
+        return int(self.latent.shape[0])
+
+    @property
+    def latent_dim(self) -> int:
+        """Dimension q of the latent space."""
+        return int(self.latent.shape[1])
+
+    @property
+    def log_hyper(self) -> np.ndarray:
+        """(log a, log l, log b, log w), the optimised parametrisation."""
+        return np.log(
+            [self.rbf_variance, self.lengthscale, self.bias_variance, self.white_variance]
+        )
+
+    def kernel(self, x1: Any, x2: Any | None = None) -> np.ndarray:
+        """Noise-free covariance a exp(-r^2 / 2 l^2) + b; with x2 None the white term is added."""
+        a = np.atleast_2d(np.asarray(x1, dtype=float))
+        same = x2 is None
+        b = a if same else np.atleast_2d(np.asarray(x2, dtype=float))
+        k = self.rbf_variance * np.exp(-0.5 / self.lengthscale**2 * _sqdist(a, b))
+        k += self.bias_variance
+        if same:
+            k.flat[:: a.shape[0] + 1] += self.white_variance
+        return k
+
+    def _factor(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cached (Cholesky of K, K^-1, K^-1 Yn) with the white term included."""
+        if "kinv" not in self._cache:
+            chol, _ = robust_cholesky(self.kernel(self.latent))
+            kinv = _chol_inverse(chol)
+            self._cache.update(chol=chol, kinv=kinv, alpha=kinv @ self.train)
+        return self._cache["chol"], self._cache["kinv"], self._cache["alpha"]
+
+    def _interp_inverse(self) -> np.ndarray:
+        """Cached floored pseudo-inverse of the noise-free K (eigenvalues >= floor * max)."""
+        if "kinv0" not in self._cache:
+            k0 = self.kernel(self.latent, self.latent)
+            lam, vec = linalg.eigh(0.5 * (k0 + k0.T))
+            lam = np.maximum(lam, self.interp_floor * max(float(lam.max()), 1e-300))
+            self._cache["kinv0"] = (vec / lam) @ vec.T
+        return self._cache["kinv0"]
+
+    def _points(self, x_star: Any) -> tuple[np.ndarray, bool]:
+        pts = np.asarray(x_star, dtype=float)
+        single = pts.ndim == 1
+        pts = np.atleast_2d(pts)
+        if pts.ndim != 2 or pts.shape[1] != self.latent_dim:
+            raise ValueError(f"latent points must have {self.latent_dim} columns, got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("latent points contain NaN or infinite values")
+        return pts, single
+
+    def log_likelihood(self) -> float:
+        """log p(Yn | X, theta) of the normalised training data (Gaussian constants included)."""
+        chol, _, alpha = self._factor()
+        n, d = self.train.shape
+        logdet = 2.0 * float(np.sum(np.log(np.diag(chol))))
+        return -0.5 * (d * logdet + float(np.sum(alpha * self.train)) + n * d * _LOG_2PI)
+
+    def log_prior(self) -> float:
+        """log N(X | 0, I / prior_precision) of the latent points."""
+        p = self.prior_precision
+        return -0.5 * (
+            p * float(np.sum(self.latent**2)) + self.latent.size * (_LOG_2PI - math.log(p))
+        )
+
+    def log_posterior(self) -> float:
+        """The maximised objective: log_likelihood() + log_prior()."""
+        return self.log_likelihood() + self.log_prior()
+
+    # ---------------------------------------------------------------- prediction
+    def predict(self, x_star: Any, *, include_noise: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean in data space (M x D) and predictive variance (M,) at latent points.
+
+        The variance is that of the noise-free function f in normalised units (the same for every
+        column; multiply by scale**2 for a column's data units); ``include_noise`` adds w.  It is
+        what the map shading shows (METHOD.md section 5).  A 1-D x_star gives (D,) and a float.
+        """
+        pts, single = self._points(x_star)
+        _, kinv, alpha = self._factor()
+        ks = self.kernel(pts, self.latent)
+        mean = (ks @ alpha) * self.scale + self.mean
+        var = self.rbf_variance + self.bias_variance - np.einsum("ij,jk,ik->i", ks, kinv, ks)
+        var = np.maximum(var, 0.0)
+        if include_noise:
+            var = var + self.white_variance
+        return (mean[0], float(var[0])) if single else (mean, var)
+
+    def weights(self, x_star: Any, smoothing: bool = True) -> np.ndarray:
+        """Blend weights s(r) over the training rows (METHOD.md section 6); each set sums to 1.
+
+        w = K^-1 k(r) and s = w + (1 - sum w) / N, so s @ Y is the posterior mean.  smoothing=True
+        uses K with the white term (a row is reproduced at its own point only up to the noise);
+        smoothing=False (default, recommended for synthesis) uses the noise-free K through an
+        eigenvalue-floored pseudo-inverse (floor ``interp_floor`` x largest eigenvalue), which
+        reproduces a row at its own point to ~1e-6 relative and stays bounded for coincident
+        points.  Weights may be negative.  Returns (M, N), or (N,) for a single 1-D point.
+        """
+        pts, single = self._points(x_star)
+        kinv = self._factor()[1] if smoothing else self._interp_inverse()
+        ks = self.kernel(pts, self.latent)
+        w = ks @ kinv
+        s = w + (1.0 - w.sum(axis=1, keepdims=True)) / self.n
+        return s[0] if single else s
+
+    # ---------------------------------------------------------------- back-projection
+    def project(self, y_new: Any, *, max_iters: int = 200) -> np.ndarray:
+        """Latent point(s) of new data row(s): maximise the predictive likelihood of the row.
+
+        Minimises D/2 log s2(x) + |y - mu(x)|^2 / (2 s2(x)) + prior_precision |x|^2 / 2 over x
+        (mu, s2 the predictive mean and variance including noise, in normalised units), starting
+        at the latent point of the nearest training row.  (D,) gives (q,); (M, D) gives (M, q).
+        """
+        rows = np.asarray(y_new, dtype=float)
+        single = rows.ndim == 1
+        rows = np.atleast_2d(rows)
+        d = self.train.shape[1]
+        if rows.ndim != 2 or rows.shape[1] != d:
+            raise ValueError(f"rows must have {d} columns, got shape {rows.shape}")
+        if not np.all(np.isfinite(rows)):
+            raise ValueError("rows to project contain NaN or infinite values")
+        yn = (rows - self.mean) / self.scale
+        _, kinv, alpha = self._factor()
+        s0 = self.rbf_variance + self.bias_variance + self.white_variance
+        inv_l2 = 1.0 / self.lengthscale**2
+        nearest = np.argmin(_sqdist(yn, self.train), axis=1)
+        out = np.empty((rows.shape[0], self.latent_dim))
+
+        for i, y in enumerate(yn):
+
+            def fun(xv: np.ndarray, y: np.ndarray = y) -> tuple[float, np.ndarray]:
+                diff = xv[None, :] - self.latent  # N x q
+                kr = self.rbf_variance * np.exp(-0.5 * inv_l2 * np.sum(diff * diff, axis=1))
+                k = kr + self.bias_variance
+                dk = -(kr * inv_l2)[:, None] * diff  # dk/dx, N x q
+                mu = alpha.T @ k
+                v = kinv @ k
+                s2 = max(s0 - float(k @ v), 1e-12 * s0)
+                res = y - mu
+                rr = float(res @ res)
+                f = 0.5 * d * math.log(s2) + 0.5 * rr / s2
+                f += 0.5 * self.prior_precision * float(xv @ xv)
+                ds2 = -2.0 * (dk.T @ v)
+                g = (0.5 * d / s2 - 0.5 * rr / (s2 * s2)) * ds2 - (dk.T @ (alpha @ res)) / s2
+                return f, g + self.prior_precision * xv
+
+            r = optimize.minimize(
+                fun,
+                self.latent[nearest[i]].copy(),
+                jac=True,
+                method="L-BFGS-B",
+                options={"maxiter": max_iters},
+            )
+            out[i] = r.x
+        return out[0] if single else out
+
+    # ---------------------------------------------------------------- serialisation
+    def to_dict(self) -> dict[str, Any]:
+        """Plain lists / floats (JSON-able, exact float round trip) for a .blend or a file."""
+        return {
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "latent": self.latent.tolist(),
+            "train": self.train.tolist(),
+            "mean": self.mean.tolist(),
+            "scale": self.scale.tolist(),
+            "rbf_variance": float(self.rbf_variance),
+            "lengthscale": float(self.lengthscale),
+            "bias_variance": float(self.bias_variance),
+            "white_variance": float(self.white_variance),
+            "prior_precision": float(self.prior_precision),
+            "interp_floor": float(self.interp_floor),
+            "info": {k: v for k, v in self.info.items() if isinstance(v, (int, float, str, bool))},
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> GPLVM:
+        """Rebuild a model saved by ``to_dict``; raises ValueError on a foreign or broken dict."""
+        if data.get("format") != FORMAT_NAME:
+            raise ValueError(f"not a saved GPLVM (format {data.get('format')!r})")
+        if int(data.get("version", -1)) > FORMAT_VERSION:
+            raise ValueError(f"saved GPLVM version {data.get('version')} is newer than supported")
+        try:
+            latent = np.array(data["latent"], dtype=float)
+            train = np.array(data["train"], dtype=float)
+            mean = np.array(data["mean"], dtype=float)
+            scale = np.array(data["scale"], dtype=float)
+            hyper = [
+                float(data[k])
+                for k in ("rbf_variance", "lengthscale", "bias_variance", "white_variance")
+            ]
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"saved GPLVM is incomplete: {exc}") from exc
+        n = train.shape[0] if train.ndim == 2 else -1
+        if (
+            latent.ndim != 2
+            or latent.shape[0] != n
+            or mean.shape != (train.shape[1],)
+            or scale.shape != mean.shape
+            or min(hyper) <= 0.0
+        ):
+            raise ValueError("saved GPLVM has inconsistent shapes or non-positive parameters")
+        return cls(
+            latent=latent,
+            train=train,
+            mean=mean,
+            scale=scale,
+            rbf_variance=hyper[0],
+            lengthscale=hyper[1],
+            bias_variance=hyper[2],
+            white_variance=hyper[3],
+            prior_precision=float(data.get("prior_precision", 1.0)),
+            interp_floor=float(data.get("interp_floor", 1e-9)),
+            info=dict(data.get("info", {})),
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# map raster
+# --------------------------------------------------------------------------------------------
+
+
+def variance_grid(
+    model: GPLVM,
+    bounds: tuple[float, float, float, float],
+    size: int | tuple[int, int] = 150,
+) -> np.ndarray:
+    """Predictive variance of f on a regular grid over a 2-D map, vectorised (for the shading).
+
+    bounds = (xmin, xmax, ymin, ymax); size = n or (nx, ny).  Returns a (ny, nx) array whose row j
+    is y = linspace(ymin, ymax, ny)[j] and column i is x = linspace(xmin, xmax, nx)[i] (image
+    origin at the bottom left).  The RBF factorises over the two axes, so only (nx + ny) N
+    exponentials are evaluated; the rest is one (nx ny) x N x N matrix product.
+    """
+    if model.latent_dim != 2:
+        raise ValueError(f"variance_grid needs a 2-D latent space, got q={model.latent_dim}")
+    nx, ny = (size, size) if isinstance(size, (int, np.integer)) else size
+    if nx < 1 or ny < 1:
+        raise ValueError(f"grid size must be positive, got {size}")
+    xmin, xmax, ymin, ymax = (float(v) for v in bounds)
+    gx = np.linspace(xmin, xmax, nx)
+    gy = np.linspace(ymin, ymax, ny)
+    c = -0.5 / model.lengthscale**2
+    ex = np.exp(c * (gx[:, None] - model.latent[None, :, 0]) ** 2)  # nx x N
+    ey = np.exp(c * (gy[:, None] - model.latent[None, :, 1]) ** 2)  # ny x N
+    _, kinv, _ = model._factor()
+    ks = ey[:, None, :] * ex[None, :, :]  # ny x nx x N
+    ks *= model.rbf_variance
+    ks += model.bias_variance
+    ks = ks.reshape(ny * nx, model.n)
+    quad = np.einsum("ij,ij->i", ks @ kinv, ks)
+    var = model.rbf_variance + model.bias_variance - quad
+    return np.maximum(var, 0.0).reshape(ny, nx)

@@ -1,0 +1,322 @@
+"""Tests of ingress_addon.core.gplvm (the GPLVM map, METHOD.md sections 5-6).
+
+Known answers use the oil-flow data in ``<repo root>/../shared/data/oilflow`` (skipped with a reason
+when it is missing).  The full GPLVM on the 1000-point set takes minutes, not seconds, so it is
+not here: benchmarks/bench_gplvm.py runs it and records its 1-NN errors in
+benchmarks/results/gplvm.md.  Measured here (oil_100, default settings): relative error of a
+training row reproduced by the smoothing weights at its own latent point ~0.1 (the fitted
+noise, 0.096 vs sqrt(w D)/|y| = 0.114), by the interpolating weights ~0.02: the crowded map's
+noise-free K is numerically singular, so the eigenvalue floor cannot be exact there.  On a small
+map (10 motions x 144 features, the synthesis case) the interpolating weights reproduce each row
+to ~1e-12 (asserted < 1e-6) and smoothing to ~5e-3 (the fitted noise).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ingress_addon.core import gplvm
+from ingress_addon.core.gplvm import GPLVM, Cancelled, loo_nn_errors, pca, variance_grid
+
+OIL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "oilflow"
+
+
+def _need(name: str) -> Path:
+    path = OIL / name
+    if not path.exists():
+        pytest.skip(f"oil-flow data not found at {path} (shared/ must sit beside the repo)")
+    return path
+
+
+@pytest.fixture(scope="module")
+def oil100() -> tuple[np.ndarray, np.ndarray]:
+    data = np.load(_need("oil_100.npz"))
+    return data["Y"], data["labels"]
+
+
+@pytest.fixture(scope="module")
+def oil100_model(oil100) -> GPLVM:
+    return GPLVM.fit(oil100[0], max_iters=3000)
+
+
+def _structured(n: int = 30, d: int = 8, seed: int = 1) -> np.ndarray:
+    """Rows on a noisy 2-D curved sheet in d dimensions (a stand-in for motion features)."""
+    rng = np.random.default_rng(seed)
+    t = rng.uniform(-1.0, 1.0, (n, 2))
+    basis = rng.standard_normal((4, d))
+    feats = np.column_stack([t[:, 0], t[:, 1], np.sin(2 * t[:, 0]), t[:, 0] * t[:, 1]])
+    return feats @ basis + 0.02 * rng.standard_normal((n, d))
+
+
+# ------------------------------------------------------------------------- gradients
+
+
+def test_gradient_matches_central_differences() -> None:
+    rng = np.random.default_rng(0)
+    n, q, d = 15, 2, 4
+    yn = rng.standard_normal((n, d))
+    x = rng.standard_normal((n, q))
+    theta = np.log([1.3, 0.8, 0.2, 0.1])  # rbf variance, lengthscale, bias, white
+    _, gx, gt = gplvm._neg_log_posterior(x, theta, yn, 1.0)
+    h = 1e-5
+
+    def f(xx: np.ndarray, tt: np.ndarray) -> float:
+        return gplvm._neg_log_posterior(xx, tt, yn, 1.0)[0]
+
+    num_x = np.zeros_like(x)
+    for i in range(n):
+        for k in range(q):
+            e = np.zeros_like(x)
+            e[i, k] = h
+            num_x[i, k] = (f(x + e, theta) - f(x - e, theta)) / (2 * h)
+    rel_x = np.abs(num_x - gx) / np.maximum(np.abs(gx), 1e-3 * np.abs(gx).max())
+    assert rel_x.max() < 1e-4
+    for j, name in enumerate(["rbf variance", "lengthscale", "bias", "white"]):
+        e = np.zeros(4)
+        e[j] = h
+        num = (f(x, theta + e) - f(x, theta - e)) / (2 * h)
+        assert abs(num - gt[j]) / max(abs(gt[j]), 1e-8) < 1e-4, name
+
+
+def test_robust_cholesky_falls_back_and_rejects_nan() -> None:
+    v = np.arange(5.0)[:, None]
+    singular = v @ v.T  # rank 1
+    chol, jitter = gplvm.robust_cholesky(singular)
+    assert jitter != 0.0
+    assert np.allclose(chol @ chol.T, singular, atol=1e-3 * singular.max())
+    with pytest.raises(ValueError, match="NaN"):
+        gplvm.robust_cholesky(np.full((3, 3), np.nan))
+
+
+# ------------------------------------------------------------------------- known answers
+
+
+def test_pca_loo_errors_oil100(oil100) -> None:
+    y, labels = oil100
+    assert loo_nn_errors(pca(y, 2), labels) == 20  # Lawrence (2005), table 2
+
+
+def test_pca_loo_errors_oil1000() -> None:
+    y = np.loadtxt(_need("DataTrn.txt"))
+    labels = np.loadtxt(_need("DataTrnLbls.txt")).argmax(axis=1)
+    assert y.shape == (1000, 12)
+    assert loo_nn_errors(pca(y, 2), labels) == 162  # Lawrence (2005), table 3
+
+
+def test_gplvm_loo_errors_oil100(oil100, oil100_model) -> None:
+    _, labels = oil100
+    m = oil100_model
+    assert m.info["converged"], m.info["message"]
+    assert loo_nn_errors(m.latent, labels) <= 4  # Lawrence (2005), table 2: GP-LVM 4
+    # the optimisation did something: far better likelihood than at the PCA start
+    start = GPLVM.fit(oil100[0], max_iters=0)
+    assert m.log_posterior() > start.log_posterior() + 100.0
+
+
+# ------------------------------------------------------------------------- robustness
+
+
+def test_deterministic() -> None:
+    y = _structured()
+    a = GPLVM.fit(y, max_iters=200)
+    b = GPLVM.fit(y, max_iters=200)
+    assert np.array_equal(a.latent, b.latent)
+    assert a.log_hyper.tolist() == b.log_hyper.tolist()
+    r1 = GPLVM.fit(y, max_iters=50, init="random", seed=3)
+    r2 = GPLVM.fit(y, max_iters=50, init="random", seed=3)
+    r3 = GPLVM.fit(y, max_iters=50, init="random", seed=4)
+    assert np.array_equal(r1.latent, r2.latent)
+    assert not np.array_equal(r1.latent, r3.latent)
+
+
+def test_identical_rows_do_not_crash() -> None:
+    rng = np.random.default_rng(2)
+    y = np.vstack([np.tile(rng.standard_normal(6), (10, 1)), rng.standard_normal((5, 6))])
+    m = GPLVM.fit(y, max_iters=300)
+    assert np.all(np.isfinite(m.latent)) and np.isfinite(m.log_likelihood())
+    for smoothing in (True, False):
+        s = m.weights(m.latent, smoothing=smoothing)
+        assert np.all(np.isfinite(s))
+        assert np.allclose(s.sum(axis=1), 1.0)
+    # the copies share one latent point; interpolation there gives back the common row
+    mean, _ = m.predict(m.latent[0])
+    s = m.weights(m.latent[0], smoothing=False)
+    assert np.allclose(s @ y, y[0], atol=1e-5 * np.abs(y).max())
+    assert np.all(np.isfinite(mean))
+    # all rows identical: degenerate but must not crash either
+    flat = GPLVM.fit(np.ones((6, 3)), max_iters=20)
+    assert np.allclose(flat.predict(flat.latent)[0], 1.0)
+
+
+def test_nan_and_bad_shapes_raise() -> None:
+    y = _structured()
+    y[3, 2] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        GPLVM.fit(y)
+    with pytest.raises(ValueError, match="2-D"):
+        GPLVM.fit(np.ones(5))
+    m = GPLVM.fit(_structured(), max_iters=20)
+    with pytest.raises(ValueError, match="NaN"):
+        m.project(np.full(8, np.nan))
+    with pytest.raises(ValueError, match="columns"):
+        m.predict(np.zeros((2, 3)))
+
+
+def test_data_scaling_is_stored_and_undone() -> None:
+    y = _structured() * np.array([1, 10, 100, 1, 1, 1, 1, 1e-3])
+    m = GPLVM.fit(y, scale=True, max_iters=300)
+    assert np.allclose(m.scale, (y - y.mean(0)).std(0))
+    assert np.allclose(m.mean, y.mean(0))
+    mean, _ = m.predict(m.latent)
+    rel = np.abs(mean - y) / y.std(0)
+    assert rel.max() < 0.5  # close to the data in every column's own units
+    s = m.weights(m.latent, smoothing=True)
+    assert np.allclose(s @ y, mean)
+
+
+# ------------------------------------------------------------------------- prediction / weights
+
+
+def test_weights_sum_to_one_and_match_predict(oil100, oil100_model) -> None:
+    m = oil100_model
+    rng = np.random.default_rng(5)
+    pts = m.latent[rng.choice(m.n, 20)] + 0.3 * rng.standard_normal((20, 2))
+    for smoothing in (True, False):
+        s = m.weights(pts, smoothing=smoothing)
+        assert s.shape == (20, m.n)
+        assert np.allclose(s.sum(axis=1), 1.0, atol=1e-10)
+    mean, _ = m.predict(pts)
+    assert np.allclose(m.weights(pts, smoothing=True) @ oil100[0], mean, atol=1e-10)
+    single = m.weights(pts[0])
+    assert single.shape == (m.n,) and np.isclose(single.sum(), 1.0)
+
+
+def _row_errors(m: GPLVM, y: np.ndarray, smoothing: bool) -> np.ndarray:
+    """Relative error of each training row rebuilt from the weights at its own latent point."""
+    norm = np.linalg.norm(y - y.mean(0), axis=1)
+    return np.linalg.norm(m.weights(m.latent, smoothing=smoothing) @ y - y, axis=1) / norm
+
+
+def test_weights_reproduce_rows_on_a_small_map() -> None:
+    # 10 motions of one group (the synthesis case): interpolation is exact, smoothing is not
+    rng = np.random.default_rng(10)
+    t = rng.uniform(-1.0, 1.0, (10, 2))
+    feats = np.column_stack([t, np.sin(t[:, 0]), np.cos(t[:, 1]), t[:, 0] * t[:, 1], t[:, 0] ** 2])
+    y = feats @ rng.standard_normal((6, 144)) + 0.05 * rng.standard_normal((10, 144))
+    m = GPLVM.fit(y)
+    interp = _row_errors(m, y, smoothing=False)
+    smooth = _row_errors(m, y, smoothing=True)
+    assert interp.max() < 1e-6  # measured ~1e-12
+    assert np.median(smooth) > 1e-3  # measured ~5e-3: the fitted noise
+    # between neighbouring motions the interpolating weights stay moderate
+    d = np.linalg.norm(m.latent[:, None] - m.latent[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    mid = 0.5 * (m.latent + m.latent[d.argmin(1)])
+    assert np.abs(m.weights(mid, smoothing=False)).max() < 2.0  # measured ~0.96
+
+
+def test_weights_on_a_crowded_map(oil100, oil100_model) -> None:
+    # 100 oil-flow points crowd the map: noise-free K is numerically singular (cond ~1e15), so
+    # the floored interpolation cannot be exact; smoothing reproduces up to the fitted noise
+    y = oil100[0]
+    m = oil100_model
+    interp = _row_errors(m, y, smoothing=False)
+    smooth = _row_errors(m, y, smoothing=True)
+    norm = np.linalg.norm(y - y.mean(0), axis=1)
+    noise_rel = np.sqrt(m.white_variance * y.shape[1]) / np.median(norm)
+    assert 0.3 * noise_rel < np.median(smooth) < 3.0 * noise_rel  # measured 0.096 vs 0.114
+    assert np.median(interp) < 0.5 * np.median(smooth)  # measured ~0.02
+    d = np.linalg.norm(m.latent[:, None] - m.latent[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    mid = 0.5 * (m.latent + m.latent[d.argmin(1)])
+    assert np.abs(m.weights(mid, smoothing=True)).max() < 2.0  # measured ~1.5
+    assert np.abs(m.weights(mid, smoothing=False)).max() > 5.0  # measured ~190: ill-conditioned
+
+
+def test_predict_at_training_points(oil100, oil100_model) -> None:
+    y = oil100[0]
+    m = oil100_model
+    mean, var = m.predict(m.latent)
+    assert mean.shape == y.shape and var.shape == (m.n,)
+    resid = np.mean((mean - y) ** 2)
+    assert resid < 2.0 * m.white_variance  # the posterior mean fits the data up to the noise
+    assert np.all(var < m.white_variance)  # certain at the data ...
+    _, far = m.predict(np.array([[50.0, 50.0]]))
+    assert np.isclose(far[0], m.rbf_variance + m.bias_variance, rtol=1e-6)  # ... not far away
+    _, var_n = m.predict(m.latent[:3], include_noise=True)
+    assert np.allclose(var_n, var[:3] + m.white_variance)
+
+
+def test_variance_grid_matches_predict(oil100_model) -> None:
+    m = oil100_model
+    lo, hi = m.latent.min(0) - 0.5, m.latent.max(0) + 0.5
+    grid = variance_grid(m, (lo[0], hi[0], lo[1], hi[1]), (7, 5))
+    assert grid.shape == (5, 7)
+    gx, gy = np.linspace(lo[0], hi[0], 7), np.linspace(lo[1], hi[1], 5)
+    pts = np.array([[x, y] for y in gy for x in gx])
+    assert np.allclose(grid.ravel(), m.predict(pts)[1], rtol=1e-8, atol=1e-12)
+
+
+def test_project_training_row_lands_near_its_point(oil100, oil100_model) -> None:
+    y = oil100[0]
+    m = oil100_model
+    idx = [0, 17, 42, 77]
+    z = m.project(y[idx])
+    assert z.shape == (4, 2)
+    dist = np.linalg.norm(z - m.latent[idx], axis=1)
+    spread = np.linalg.norm(m.latent.std(0))
+    assert dist.max() < 0.05 * spread, dist
+    one = m.project(y[5])
+    assert one.shape == (2,)
+
+
+# ------------------------------------------------------------------------- serialisation, cancel
+
+
+def test_to_dict_round_trip(oil100_model) -> None:
+    m = oil100_model
+    text = json.dumps(m.to_dict())
+    back = GPLVM.from_dict(json.loads(text))
+    pts = m.latent[:5] + 0.1
+    for a, b in zip(m.predict(pts), back.predict(pts), strict=True):
+        assert np.array_equal(a, b)
+    assert np.array_equal(m.weights(pts), back.weights(pts))
+    assert back.log_likelihood() == m.log_likelihood()
+    with pytest.raises(ValueError, match="format"):
+        GPLVM.from_dict({"format": "something else"})
+
+
+def test_cancel_leaves_nothing_half_done() -> None:
+    y = _structured()
+    seen: list[tuple[int, float]] = []
+
+    def stop_at_5(it: int, nll: float) -> bool:
+        seen.append((it, nll))
+        return it < 5
+
+    model = None
+    with pytest.raises(Cancelled):
+        model = GPLVM.fit(y, callback=stop_at_5)
+    assert model is None
+    assert [s[0] for s in seen] == [1, 2, 3, 4, 5]
+    assert all(np.isfinite(s[1]) for s in seen)
+    assert seen[-1][1] < seen[0][1]  # the reported objective goes down
+
+    def boom(it: int, nll: float) -> bool:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        GPLVM.fit(y, callback=boom)
+    # a callback returning None or True does not cancel; max_iters caps the iterations
+    m = GPLVM.fit(y, callback=lambda it, nll: None, max_iters=7)
+    assert m.info["iterations"] <= 7
+
+
+def test_loo_nn_errors_small_case() -> None:
+    x = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 5.0], [5.1, 5.0], [0.05, 0.05]])
+    assert loo_nn_errors(x, [0, 0, 1, 1, 0]) == 0
+    assert loo_nn_errors(x, [0, 1, 1, 1, 0]) == 1  # point 1's nearest neighbour is point 4
