@@ -503,7 +503,7 @@ class GPLVM:
         _, kinv, alpha = self._factor()
         ks = self.kernel(pts, self.latent)
         mean = (ks @ alpha) * self.scale + self.mean
-        var = self.rbf_variance + self.bias_variance - np.einsum("ij,jk,ik->i", ks, kinv, ks)
+        var = self.rbf_variance + self.bias_variance - np.einsum("ij,ij->i", ks @ kinv, ks)
         var = np.maximum(var, 0.0)
         if include_noise:
             var = var + self.white_variance
@@ -653,7 +653,7 @@ def variance_grid(
     bounds = (xmin, xmax, ymin, ymax); size = n or (nx, ny).  Returns a (ny, nx) array whose row j
     is y = linspace(ymin, ymax, ny)[j] and column i is x = linspace(xmin, xmax, nx)[i] (image
     origin at the bottom left).  The RBF factorises over the two axes, so only (nx + ny) N
-    exponentials are evaluated; the rest is one (nx ny) x N x N matrix product.
+    exponentials are evaluated; the rest is an (nx ny) x N x N matrix product, done in blocks.
     """
     if model.latent_dim != 2:
         raise ValueError(f"variance_grid needs a 2-D latent space, got q={model.latent_dim}")
@@ -667,10 +667,17 @@ def variance_grid(
     ex = np.exp(c * (gx[:, None] - model.latent[None, :, 0]) ** 2)  # nx x N
     ey = np.exp(c * (gy[:, None] - model.latent[None, :, 1]) ** 2)  # ny x N
     _, kinv, _ = model._factor()
-    ks = ey[:, None, :] * ex[None, :, :]  # ny x nx x N
-    ks *= model.rbf_variance
-    ks += model.bias_variance
-    ks = ks.reshape(ny * nx, model.n)
-    quad = np.einsum("ij,ij->i", ks @ kinv, ks)
-    var = model.rbf_variance + model.bias_variance - quad
+    a, b = model.rbf_variance, model.bias_variance
+    # k = a e + b with e = ey * ex, so k K^-1 k = e (a^2 K^-1) e + 2ab e K^-1 1 + b^2 1 K^-1 1
+    quad_a = (a * a) * kinv
+    lin = (2.0 * a * b) * kinv.sum(axis=0)
+    const = b * b * float(kinv.sum())
+    out = np.empty(ny * nx)
+    rows = max(1, 1024 // nx)  # ~1024 grid points per block: temporaries stay in cache
+    for y0 in range(0, ny, rows):
+        e = (ey[y0 : y0 + rows, None, :] * ex[None, :, :]).reshape(-1, model.n)
+        p = e @ quad_a
+        p += lin
+        out[y0 * nx : y0 * nx + e.shape[0]] = np.einsum("ij,ij->i", p, e)
+    var = (a + b - const) - out
     return np.maximum(var, 0.0).reshape(ny, nx)
