@@ -1,0 +1,116 @@
+"""A body made of simple volumes, and its clearance to the door frame.
+
+Volumes (radii are stature ratios, anthropometry.RATIOS):
+* head: a sphere of radius 0.055 H centred 35 % of the way from the head joint to the crown;
+* neck capsule neck->head; trunk capsules pelvis->spine->chest->neck; a pelvis capsule between
+  the hip joints (buttocks); a shoulder capsule between the shoulder joints;
+* limb capsules: thigh, shank, foot (ankle -> toe tip, the ankle->ball line extended by the toe
+  length), upper arm, forearm.
+The door frame parts are the axis-aligned boxes of core.mockup.build_parts: roof_rail,
+pillar_front, pillar_rear, sill.  Clearance = distance between a volume's surface and a box
+(negative = penetration, reported as minus the radius when the axis touches the box).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..layout import Layout
+from ..mockup import build_parts
+from ..skeleton import JOINTS
+from .anthropometry import RATIOS
+
+FRAME_PARTS = ("roof_rail", "pillar_front", "pillar_rear", "sill")
+HEAD_CENTRE_FRACTION = 0.35
+
+
+@dataclass(frozen=True)
+class Capsule:
+    name: str
+    a: np.ndarray  # (F, 3)
+    b: np.ndarray  # (F, 3)
+    radius: float
+
+
+def body_volumes(positions: np.ndarray, stature: float) -> list[Capsule]:
+    """Capsules (a sphere is a capsule with a == b) for a (F, joints, 3) motion in canonical order."""
+    p = {j: positions[:, i] for i, j in enumerate(JOINTS)}
+    h = stature
+    r = RATIOS
+    head_c = p["head"] + HEAD_CENTRE_FRACTION * (p["head_top"] - p["head"])
+    caps = [
+        Capsule("head", head_c, head_c, r["r_head"] * h),
+        Capsule("neck", p["neck"], p["head"], r["r_neck"] * h),
+        Capsule("trunk_low", p["pelvis"], p["spine"], r["r_trunk"] * h),
+        Capsule("trunk_mid", p["spine"], p["chest"], r["r_trunk"] * h),
+        Capsule("trunk_high", p["chest"], p["neck"], r["r_trunk"] * h),
+        Capsule("pelvis", p["hip_l"], p["hip_r"], r["r_pelvis"] * h),
+        Capsule("shoulders", p["shoulder_l"], p["shoulder_r"], r["r_shoulders"] * h),
+    ]
+    tip_scale = r["toe_tip"] / r["toe_forward"]
+    for s in ("l", "r"):
+        toe_tip = p[f"toe_{s}"] + tip_scale * (p[f"toe_{s}"] - p[f"ankle_{s}"])
+        caps += [
+            Capsule(f"thigh_{s}", p[f"hip_{s}"], p[f"knee_{s}"], r["r_thigh"] * h),
+            Capsule(f"shank_{s}", p[f"knee_{s}"], p[f"ankle_{s}"], r["r_shank"] * h),
+            Capsule(f"foot_{s}", p[f"ankle_{s}"], toe_tip, r["r_foot"] * h),
+            Capsule(f"upper_arm_{s}", p[f"shoulder_{s}"], p[f"elbow_{s}"], r["r_upper_arm"] * h),
+            Capsule(f"forearm_{s}", p[f"elbow_{s}"], p[f"wrist_{s}"], r["r_forearm"] * h),
+        ]
+    return caps
+
+
+def point_box_distance(pts: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    d = np.maximum(np.maximum(lo - pts, 0.0), pts - hi)
+    return np.linalg.norm(d, axis=-1)
+
+
+def segment_box_distance(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                         iterations: int = 40) -> np.ndarray:
+    """Distance from each segment a[f]-b[f] to a box (to ~1e-7 of the segment length): the
+    point-box distance is convex along the segment, so a ternary search finds its minimum."""
+    seg = b - a
+    s_lo = np.zeros(a.shape[0])
+    s_hi = np.ones(a.shape[0])
+
+    def f(s: np.ndarray) -> np.ndarray:
+        return point_box_distance(a + s[:, None] * seg, lo, hi)
+
+    for _ in range(iterations):
+        m1 = s_lo + (s_hi - s_lo) / 3.0
+        m2 = s_hi - (s_hi - s_lo) / 3.0
+        left = f(m1) <= f(m2)
+        s_hi = np.where(left, m2, s_hi)
+        s_lo = np.where(left, s_lo, m1)
+    return np.minimum(f(0.5 * (s_lo + s_hi)), np.minimum(f(np.zeros_like(s_lo)), f(np.ones_like(s_lo))))
+
+
+def frame_boxes(layout: Layout) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    return {p.name: (p.lower, p.upper) for p in build_parts(layout) if p.name in FRAME_PARTS}
+
+
+def clearances(positions: np.ndarray, stature: float, layout: Layout,
+               parts: tuple[str, ...] = FRAME_PARTS, volumes: tuple[str, ...] | None = None
+               ) -> dict[tuple[str, str], np.ndarray]:
+    """(volume, part) -> (F,) clearance in metres."""
+    boxes = frame_boxes(layout)
+    out = {}
+    for cap in body_volumes(positions, stature):
+        if volumes is not None and cap.name not in volumes:
+            continue
+        for part in parts:
+            lo, hi = boxes[part]
+            out[(cap.name, part)] = segment_box_distance(cap.a, cap.b, lo, hi) - cap.radius
+    return out
+
+
+def min_clearance(positions: np.ndarray, stature: float, layout: Layout, **kw) -> tuple[float, str, str, int]:
+    """(clearance, volume, part, frame) of the closest approach over the clip."""
+    best = (np.inf, "", "", -1)
+    for (vol, part), c in clearances(positions, stature, layout, **kw).items():
+        i = int(np.argmin(c))
+        if c[i] < best[0]:
+            best = (float(c[i]), vol, part, i)
+    return best

@@ -1,0 +1,315 @@
+"""generate(layout, strategy, subject, trial, seed) -> (Motion, truth): one synthetic ingress.
+
+Pipeline: plan keyed tracks (strategies.py) -> evaluate them at 60 Hz -> build joint rotations
+(pelvis and trunk from the tracks, legs by analytic IK to the planned feet, arms held in front
+of the body) -> add just enough ducking (mostly neck, then trunk) for the head, neck, trunk and
+arms to pass the roof rail and pillars with the subject's own margin -> write BVH channels
+rounded to 4 decimals -> the Motion is the FK of exactly those rounded channels, and the truth
+events are computed from it (truth.py).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from ..layout import Layout, validate
+from ..skeleton import JOINTS, Motion
+from . import body, truth
+from .anthropometry import SUBJECTS, Subject
+from .bvh_out import bvh_text, channels_fk, to_channels
+from .kinematics import leg_ik, mirror_rotation, normalize, rot_x, rot_y, rot_z
+from .rig import BVH_ORDER, build_rig
+from .strategies import PLANNERS, STRATEGIES, Plan
+
+VERSION = "1.0"
+FPS = 60
+GENERATOR = f"ingress_addon.core.ingress_gen {VERSION}"
+DUCK_PARTS = ("roof_rail",)
+DUCK_VOLUMES = ("head", "neck", "trunk_high", "trunk_mid", "shoulders", "upper_arm_l", "upper_arm_r",
+                "forearm_l", "forearm_r")
+
+
+@dataclass
+class Clip:
+    motion: Motion
+    truth: dict
+    bvh: str
+    channels: np.ndarray
+    local: dict | None = None
+
+
+def _eval_track(keys: list[tuple[float, object]], t: np.ndarray) -> np.ndarray:
+    ks = sorted(keys, key=lambda k: k[0])
+    times, vals = [], []
+    for tk, v in ks:
+        if times and tk - times[-1] < 1e-3:
+            continue
+        times.append(tk)
+        vals.append(np.asarray(v, float))
+    times_a = np.asarray(times)
+    vals_a = np.stack(vals)
+    tc = np.clip(t, times_a[0], times_a[-1])
+    return PchipInterpolator(times_a, vals_a, axis=0)(tc)
+
+
+def evaluate(plan: Plan, fps: float = FPS) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    n = int(round(plan.duration * fps)) + 1
+    t = np.arange(n) / fps
+    return t, {name: _eval_track(keys, t) for name, keys in plan.keys.items()}
+
+
+def _canonical(layout: Layout) -> Layout:
+    return replace(layout, door_side="left")
+
+
+def duck_bump(t: np.ndarray, centre: float, half_width: float) -> np.ndarray:
+    x = np.clip((t - centre) / half_width, -1.0, 1.0)
+    return np.cos(0.5 * np.pi * x) ** 2
+
+
+def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck: np.ndarray,
+                extra_lean: np.ndarray, arm: dict, extra_drop: np.ndarray | None = None
+                ) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
+    """Root position and world-frame local rotations of every joint for evaluated tracks."""
+    rad = np.radians
+    lean = tr["lean"] + extra_lean
+    tilt = tr["tilt"]
+    neck = tr["neck"] + extra_neck
+    twist = tr["twist"]
+    bend = tr["bend"] if "bend" in tr else np.zeros_like(twist)
+    yaw = tr["yaw"]
+    r_p = rot_z(rad(yaw + 90.0)) @ rot_x(rad(0.30 * lean + tilt))
+    local = {
+        "pelvis": r_p,
+        "spine": rot_x(rad(0.45 * lean - 0.5 * tilt)) @ rot_y(rad(-0.5 * bend)) @ rot_z(rad(0.4 * twist)),
+        "chest": rot_x(rad(0.25 * lean - 0.2 * tilt)) @ rot_y(rad(-0.5 * bend)) @ rot_z(rad(0.6 * twist)),
+        "neck": rot_x(rad(0.6 * neck)),
+        "head": rot_x(rad(0.4 * neck)),
+    }
+    f = len(yaw)
+    for s, sg in (("l", 1.0), ("r", -1.0)):
+        local[f"shoulder_{s}"] = (rot_y(rad(np.full(f, -sg * arm["abd"]))) @ rot_x(rad(-arm["flex"] - 0.8 * np.maximum(lean, 0.0)))
+                                  @ rot_z(rad(np.full(f, -sg * arm["int"]))))
+        local[f"elbow_{s}"] = rot_x(rad(-arm["elbow"] - 0.5 * np.maximum(lean, 0.0)))
+        local[f"wrist_{s}"] = np.broadcast_to(np.eye(3), (f, 3, 3)).copy()
+    pelvis = tr["pelvis"].copy()
+    if extra_drop is not None:
+        pelvis[:, 2] -= extra_drop
+    f_pel = np.stack([np.cos(rad(yaw)), np.sin(rad(yaw)), np.zeros(f)], axis=1)
+    up = np.array([0.0, 0.0, 1.0])
+    diag = {}
+    for s in ("l", "r"):
+        r_f = rot_z(rad(tr[f"yaw_{s}"] + 90.0)) @ rot_x(rad(tr[f"pitch_{s}"]))
+        toe_off = np.asarray(rig[f"toe_{s}"].offset)
+        ankle_t = tr[f"toe_{s}"] - r_f @ toe_off
+        hip = pelvis + r_p @ np.asarray(rig[f"hip_{s}"].offset)
+        f_foot = np.stack([np.cos(rad(tr[f"yaw_{s}"])), np.sin(rad(tr[f"yaw_{s}"])), np.zeros(f)], axis=1)
+        pole = normalize(0.45 * f_foot + 0.55 * f_pel + tr[f"poleup_{s}"][:, None] * up)
+        r_thigh, knee, reach = leg_ik(hip, ankle_t, pole, subj.thigh, subj.shank)
+        local[f"hip_{s}"] = np.swapaxes(r_p, 1, 2) @ r_thigh
+        local[f"knee_{s}"] = rot_x(knee)
+        r_shank = r_thigh @ local[f"knee_{s}"]
+        local[f"ankle_{s}"] = np.swapaxes(r_shank, 1, 2) @ r_f
+        local[f"toe_{s}"] = np.broadcast_to(np.eye(3), (f, 3, 3)).copy()
+        diag[f"reach_{s}"] = reach
+    return pelvis, local, diag
+
+
+def _positions(rig, root, local) -> np.ndarray:
+    from .rig import forward_kinematics, stack_positions
+
+    pos, _ = forward_kinematics(rig, root, local)
+    return stack_positions(pos)
+
+
+def _mirror(root: np.ndarray, local: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    swap = {"l": "r", "r": "l"}
+    out = {}
+    for name, r in local.items():
+        if name[-2:] in ("_l", "_r"):
+            name = name[:-1] + swap[name[-1]]
+        out[name] = mirror_rotation(r)
+    return root * np.array([-1.0, 1.0, 1.0]), out
+
+
+def seed_for(layout: Layout, strategy: str, subject: Subject, trial: int, base: int = 2024) -> int:
+    """A stable seed per clip (independent of Python's hash randomisation)."""
+    key = f"{base}|{layout.name}|{strategy}|{subject.id}|{trial}".encode()
+    return int.from_bytes(hashlib.sha256(key).digest()[:4], "little")
+
+
+def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: int = 0,
+                  seed: int | None = None, strict: bool = True) -> Clip:
+    layout = validate(layout)
+    if isinstance(subject, str):
+        subject = SUBJECTS[subject]
+    if strategy not in STRATEGIES:
+        raise ValueError(f"unknown strategy {strategy!r}; known: {', '.join(STRATEGIES)}")
+    if seed is None:
+        seed = seed_for(layout, strategy, subject, trial)
+    rng = np.random.default_rng(seed)
+    lay_c = _canonical(layout)
+    plan = PLANNERS[strategy](lay_c, subject, rng)
+    t, tr = evaluate(plan)
+    rig = build_rig(subject)
+    arm = {"abd": 12.0 + 3.0 * rng.standard_normal(), "flex": 25.0 + 5.0 * rng.standard_normal(),
+           "int": 40.0 + 5.0 * rng.standard_normal(), "elbow": 95.0 + 6.0 * rng.standard_normal()}
+
+    # --- ducking: the least extra neck (then trunk, pelvis) flexion that gives the subject's margin.
+    # lam(t) is a sum of bumps placed where the head/upper body comes closest to the frame; per unit
+    # of lam up to 1 mostly the neck flexes, beyond 1 the trunk bends and the knees lower the pelvis.
+    st = subject.style
+    neck_cap = 40.0 * st.neck_share
+    margin = st.head_margin + 0.004 * rng.standard_normal()
+    drop_cap = plan.info.get("duck_drop", 1.0) * 0.05 * subject.stature / 1.75
+    half = 0.6 * plan.info["tempo"]
+
+    side_t = np.zeros_like(t)  # pillar avoidance: 0..1, turns the heading toward the car and shifts
+    tr0 = {k: v.copy() for k, v in tr.items()}  # the pelvis rearward near the front pillar
+
+    def ducked(lam_t: np.ndarray, side: np.ndarray | None = None):
+        a1 = np.minimum(lam_t, 1.0)
+        a2 = np.maximum(lam_t - 1.0, 0.0)
+        side = side_t if side is None else side
+        tr["yaw"] = tr0["yaw"] - 25.0 * side
+        tr["pelvis"] = tr0["pelvis"] + np.outer(side, [0.06, 0.0, 0.0])
+        return build_local(tr, subject, rig, neck_cap * a1, 4.0 * a1 + 10.0 * a2, arm,
+                           drop_cap * (0.5 * a1 + 1.0 * a2))
+
+    def pillar_worst(lam_t: np.ndarray, side: np.ndarray) -> tuple[float, int]:
+        r_, l_, _ = ducked(lam_t, side)
+        cl = body.clearances(_positions(rig, r_, l_), subject.stature, lay_c, parts=("pillar_front", "pillar_rear"),
+                             volumes=DUCK_VOLUMES)
+        per_frame = np.min(np.stack(list(cl.values())), axis=0)
+        i = int(np.argmin(per_frame))
+        return float(per_frame[i]), i
+
+    def worst(lam_t: np.ndarray) -> tuple[float, int]:
+        r_, l_, _ = ducked(lam_t)
+        cl = body.clearances(_positions(rig, r_, l_), subject.stature, lay_c, parts=DUCK_PARTS,
+                             volumes=DUCK_VOLUMES)
+        per_frame = np.min(np.stack(list(cl.values())), axis=0)
+        i = int(np.argmin(per_frame))
+        return float(per_frame[i]), i
+
+    lam_t = np.zeros_like(t)
+    bumps = []
+    for _ in range(4):
+        c, i = worst(lam_t)
+        if c >= margin:
+            break
+        bump = duck_bump(t, float(t[i]), half)
+        lo, hi = 0.0, 4.0
+        if worst(np.maximum(lam_t, 4.0 * bump))[0] < margin:
+            lam_t = np.maximum(lam_t, 4.0 * bump)
+            bumps.append((float(t[i]), 4.0))
+            continue
+        for _ in range(14):
+            mid = 0.5 * (lo + hi)
+            if worst(np.maximum(lam_t, mid * bump))[0] >= margin:
+                hi = mid
+            else:
+                lo = mid
+        lam_t = np.maximum(lam_t, hi * bump)
+        bumps.append((float(t[i]), hi))
+    pillar_margin = 0.5 * margin
+    for _ in range(2):
+        c, i = pillar_worst(lam_t, side_t)
+        if c >= pillar_margin:
+            break
+        bump = duck_bump(t, float(t[i]), 1.3 * half)
+        lo, hi = 0.0, 1.0
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            if pillar_worst(lam_t, np.maximum(side_t, mid * bump))[0] >= pillar_margin:
+                hi = mid
+            else:
+                lo = mid
+        side_t = np.maximum(side_t, hi * bump)
+        for _ in range(3):  # re-duck under the rail after the sideways change
+            c, i = worst(lam_t)
+            if c >= margin:
+                break
+            bump = duck_bump(t, float(t[i]), half)
+            lo, hi = 0.0, 4.0
+            for _ in range(14):
+                mid = 0.5 * (lo + hi)
+                if worst(np.maximum(lam_t, mid * bump))[0] >= margin:
+                    hi = mid
+                else:
+                    lo = mid
+            lam_t = np.maximum(lam_t, hi * bump)
+            bumps.append((float(t[i]), hi))
+    if strict and worst(lam_t)[0] < margin - 1e-4:
+        raise RuntimeError(f"{layout.name}/{strategy}/{subject.id}/{trial}: cannot duck under the roof rail")
+    lam = float(lam_t.max())
+    root, local, diag = ducked(lam_t)
+    if layout.door_side == "right":
+        root, local = _mirror(root, local)
+    local_world = local
+    channels = to_channels(rig, root, local)
+    fk = channels_fk(rig, channels)
+    positions = np.stack([fk[j] if j != "head_top" else fk["head/end"] for j in JOINTS], axis=1)
+    motion = Motion(positions=positions, fps=float(FPS), name=f"{layout.name}_{strategy}_{subject.id}_t{trial}")
+    ev = truth.compute_events(positions, subject.stature, layout, FPS)
+    info = dict(plan.info)
+    info.update({"duck_lambda": lam, "duck_neck_deg": float(neck_cap * min(lam, 1.0)),
+                 "duck_trunk_deg": float(4.0 * min(lam, 1.0) + 10.0 * max(lam - 1.0, 0.0)),
+                 "duck_pelvis_drop": float(drop_cap * (0.5 * min(lam, 1.0) + 1.0 * max(lam - 1.0, 0.0))),
+                 "duck_bumps": [[round(tb, 4), round(lb, 4)] for tb, lb in bumps],
+                 "pillar_avoidance": float(side_t.max()), "head_margin": margin,
+                 "max_reach_ratio": float(max(diag["reach_l"].max(), diag["reach_r"].max())),
+                 "arm_pose_deg": arm})
+    truth_d = {
+        "synthetic": True,
+        "generator": GENERATOR,
+        "seed": int(seed),
+        "layout": layout.to_dict(),
+        "strategy": strategy,
+        "subject": subject.to_dict(),
+        "trial": int(trial),
+        "fps": FPS,
+        "frames": int(motion.frames),
+        "unit": "cm",
+        "up_axis": "Y",
+        "events": ev["events"],
+        "first_foot": ev["first_foot"],
+        "first_hip": ev["first_hip"],
+        "head_cross": ev["head_cross"],
+        "duration_s": round((motion.frames - 1) / FPS, 4),
+        "joint_names": {j: ("Head/End Site" if j == "head_top" else rig[j].bvh) for j in JOINTS},
+        "plan": _rounded(info),
+    }
+    motion.meta = {"truth": truth_d}
+    clip = Clip(motion, truth_d, bvh_text(rig, channels, FPS), channels)
+    clip.local = local_world
+    return clip
+
+
+def _rounded(d):
+    if isinstance(d, dict):
+        return {k: _rounded(v) for k, v in d.items()}
+    if isinstance(d, (float, np.floating)):
+        return round(float(d), 4)
+    if isinstance(d, (np.integer,)):
+        return int(d)
+    return d
+
+
+def generate(layout: Layout, strategy: str, subject: Subject | str, trial: int = 0,
+             seed: int | None = None) -> tuple[Motion, dict]:
+    """One synthetic ingress motion and its ground truth (the sidecar dictionary).
+
+    layout: any valid Layout (door on either side); strategy: "A_head_first" or "B_hips_first";
+    subject: a Subject or an id of anthropometry.SUBJECTS; seed: None derives a stable seed from
+    the other arguments.  Deterministic: the same arguments give the same numbers.
+    """
+    clip = generate_clip(layout, strategy, subject, trial, seed)
+    return clip.motion, clip.truth
+
+
+__all__ = ["generate", "generate_clip", "Clip", "VERSION", "FPS", "GENERATOR", "seed_for", "BVH_ORDER"]
