@@ -10,20 +10,29 @@ layout.floor_height.  Events (skeleton.EVENTS):
 
 How (meant for real captures, with noise, approach steps and shuffling feet):
 
-- Each foot's *support height* is the lower of its ankle and toe joints, each measured from its
-  own flat-foot height (the 10th percentile of that joint's height over the frames the foot is
-  outside), minus the surface under the foot (ground outside, car floor past the sill).
-- Contact = low above the support and slow, with hysteresis: a foot enters contact below
-  `contact_height` and `still_speed`, and leaves it above `lift_height` or `move_speed`; contact
-  runs shorter than `min_contact` are dropped.
-- The *entry swing* of a foot is the swing during which its ankle makes its last crossing of the
-  door plane (steps taken outside before are ignored).  Leaving the ground = start of that swing,
-  landing = first contact after it (which must be on the car floor).  Both times are refined to
-  the frame where the foot's speed (tangent to the speed ramp) leaves / reaches the standing level,
-  so that a smooth (eased) lift is not detected late.
-- Crossing a plane = the first frame at or past the plane, on the joint's last crossing.
-- First foot = the foot whose entry swing starts first (tie: whose ankle crosses first); first hip
-  = the hip joint that crosses first.
+- Positions are smoothed over `smooth` seconds; foot speed = the faster of ankle and toe.
+- Each foot's *height* is the lower of its ankle and toe joints, each measured from its own
+  flat-foot height (the 10th percentile of that joint's height over the frames the foot is
+  outside); the support under the foot is the ground, or the car floor once ankle and toe are
+  both past the sill (y >= sill_width).
+- Contact (used to find the steps, not to time them) = near the support and slow, with
+  hysteresis: a foot enters contact within `contact_height` and below `still_speed`, and leaves
+  it above `lift_height` or `move_speed`; contacts shorter than `min_contact` and gaps shorter
+  than `min_swing` are dropped.
+- The *entry swing* of a foot is the swing during which its ankle enters the car for the last
+  time (steps taken outside before, and a foot poked in and pulled back, are ignored).
+  Leaving the ground = the first frame of that swing with the foot more than `touch_height`
+  (1 cm) above the ground; landing = the first frame from which the foot stays within
+  `touch_height` of the level at which it then rests on the car floor (measured, and checked
+  against layout.floor_height within `floor_tolerance`).
+- Crossing the door plane = the first frame at or past y = 0 on the joint's last entry from
+  clearly outside (y < -`plane_margin`), so noise around the plane does not count twice.
+- First foot = the foot whose entry swing starts first (tie: whose ankle crosses first); first
+  hip = the hip joint that crosses first.
+
+The timings match the generator's ground-truth definitions (sample_data/README.md) at 60 Hz,
+and stay within 2 frames with several millimetres of noise and at 30 or 120 Hz
+(tests/core/test_events.py).
 
 Every event has a confidence in [0, 1]; `problems` lists missing events and implausible orders
 (a foot that lands before it leaves, crosses before it leaves, ...) so that the motion can be
@@ -56,6 +65,11 @@ class EventParams:
     min_swing: float = 0.05
     floor_tolerance: float = 0.08
     """How far from the car floor height a landing may be before it is called implausible (m)."""
+    touch_height: float = 0.01
+    """A foot is off its support once its lowest point is this high above it, and has landed once
+    it is back within this height (m)."""
+    plane_margin: float = 0.02
+    """A joint counts as having crossed the door plane again only after being this far outside (m)."""
 
 
 @dataclass
@@ -129,24 +143,16 @@ def _hysteresis(enter: np.ndarray, stay: np.ndarray) -> np.ndarray:
     return out
 
 
-def _last_crossing(y: np.ndarray) -> tuple[int | None, int]:
-    """First frame at or past y = 0 on the last upward crossing, and the number of crossings."""
-    inside = y >= 0.0
-    ups = np.flatnonzero(inside[1:] & ~inside[:-1]) + 1
-    if not len(ups):
-        return None, 0
-    return int(ups[-1]), int(len(ups))
-
-
 @dataclass
 class _Foot:
     side: str
     contact: np.ndarray
     speed: np.ndarray
-    low: np.ndarray
+    height: np.ndarray
+    """Lowest point of the foot above the ground, from the flat-foot joint heights (m)."""
+    inboard: np.ndarray
+    """Ankle and toe both past the sill (over the car floor)."""
     ankle_y: np.ndarray
-    floor_low: np.ndarray
-    still_level: float
     off: int | None = None
     cross: int | None = None
     land: int | None = None
@@ -157,55 +163,20 @@ class _Foot:
     notes: list[str] = field(default_factory=list)
 
 
-def _refine_start(speed: np.ndarray, lo: int, hi: int, level: float, ramp_top: float) -> int:
-    """Frame in [lo, hi] where the speed ramp that starts a movement leaves `level`.
-
-    Fits a line to the rising speed between level and ramp_top after `lo` and intersects it
-    with `level`; falls back to `lo`.
-    """
-    hi = min(hi, len(speed) - 1)
-    seg = np.arange(lo, hi + 1)
-    if len(seg) < 2:
-        return lo
-    rising = seg[(speed[seg] > level) & (speed[seg] < ramp_top)]
-    if len(rising) >= 2 and rising[0] <= lo + 3:
-        run = [rising[0]]
-        for k in rising[1:]:
-            if k == run[-1] + 1:
-                run.append(k)
-            else:
-                break
-        if len(run) >= 2:
-            slope, icpt = np.polyfit(np.array(run, float), speed[run], 1)
-            if slope > 0:
-                t = (level - icpt) / slope
-                return int(np.clip(np.ceil(t - 0.5), lo - 3, hi))
-    return lo
-
-
-def _refine_end(speed: np.ndarray, lo: int, hi: int, level: float, ramp_top: float) -> int:
-    """Frame in [lo, hi] where a decelerating movement reaches `level` (mirror of _refine_start)."""
-    rev = speed[::-1]
-    n = len(speed)
-    return n - 1 - _refine_start(rev, n - 1 - hi, n - 1 - lo, level, ramp_top)
-
-
 def _analyse_foot(motion: Motion, layout: Layout, side: str, p: EventParams) -> _Foot:
     fps = motion.fps
     width = max(1, int(round(p.smooth * fps)) | 1)
     ankle = _smooth(motion.joint(f"ankle_{side}"), width)
     toe = _smooth(motion.joint(f"toe_{side}"), width)
-    centre = 0.5 * (ankle + toe)
-    speed = _speed(centre, fps)
+    speed = np.maximum(_speed(ankle, fps), _speed(toe, fps))
     outside = np.maximum(ankle[:, 1], toe[:, 1]) < 0.0
     base = outside if outside.sum() >= max(3, int(0.1 * fps)) else np.ones(len(ankle), bool)
     a0 = float(np.percentile(ankle[base, 2], 10))
     t0 = float(np.percentile(toe[base, 2], 10))
     height = np.minimum(ankle[:, 2] - a0, toe[:, 2] - t0)
-    past_sill = np.minimum(ankle[:, 1], toe[:, 1]) > 0.0
-    support = np.where(past_sill, layout.floor_height, 0.0)
+    inboard = np.minimum(ankle[:, 1], toe[:, 1]) >= layout.sill_width
+    support = np.where(inboard, layout.floor_height, 0.0)
     low = height - support
-    floor_low = height - layout.floor_height
     enter = (np.abs(low) < p.contact_height) & (speed < p.still_speed)
     stay = (np.abs(low) < p.lift_height) & (speed < p.move_speed)
     contact = _hysteresis(enter, stay)
@@ -216,45 +187,76 @@ def _analyse_foot(motion: Motion, layout: Layout, side: str, p: EventParams) -> 
     for a, b in _runs(~contact):
         if (b - a) < p.min_swing * fps and a > 0 and b < len(contact):
             contact[a:b] = True
-    still = speed[contact]
-    still_level = float(np.percentile(still, 50)) if len(still) else 0.02
-    return _Foot(side, contact, speed, low, ankle[:, 1], floor_low, still_level)
+    return _Foot(side, contact, speed, height, inboard, ankle[:, 1])
+
+
+def _plane_crossing(y: np.ndarray, margin: float) -> tuple[int | None, int]:
+    """First frame at or past y = 0 on the last entry from clearly outside (y < -margin), and the
+    number of entries; None if the joint never gets past the plane after being outside."""
+    inside = y >= 0.0
+    ups = np.flatnonzero(inside[1:] & ~inside[:-1]) + 1
+    if inside[0]:
+        ups = np.concatenate([[0], ups])
+    if not len(ups):
+        return None, 0
+    clearly_out = np.flatnonzero(y < -margin)
+    entries = ups if not len(clearly_out) else ups[np.searchsorted(ups, clearly_out[0]):]
+    # an entry counts when the joint was clearly outside since the previous one
+    counted = []
+    for u in entries:
+        prev = counted[-1] if counted else -1
+        if np.any(y[prev + 1:u] < -margin):
+            counted.append(int(u))
+    if not counted:
+        return int(ups[-1]), 1
+    return counted[-1], len(counted)
 
 
 def _entry_swing(foot: _Foot, fps: float, p: EventParams, layout: Layout) -> None:
-    cross, n_cross = _last_crossing(foot.ankle_y)
+    cross, n_cross = _plane_crossing(foot.ankle_y, p.plane_margin)
     foot.cross, foot.crossings = cross, n_cross
     if cross is None:
         foot.notes.append("its ankle never crosses the door plane")
         return
     foot.conf_cross = _crossing_confidence(cross, n_cross)
-    n = len(foot.contact)
-    # swing containing the crossing: last contact before, first contact after
-    before = np.flatnonzero(foot.contact[:cross + 1])
-    after = np.flatnonzero(foot.contact[cross:]) + cross
-    level = max(foot.still_level, 0.02)
-    ramp_top = max(3 * p.still_speed, 0.45)
+    h = foot.height
+    n = len(h)
+    before = np.flatnonzero(foot.contact[:cross + 1] & ~foot.inboard[:cross + 1])
+    after = np.flatnonzero(foot.contact[cross:] & foot.inboard[cross:]) + cross
     if len(before):
         last_on = int(before[-1])
         if last_on >= cross:  # the ankle crosses while the foot is down (shuffling over the plane)
             foot.notes.append("the foot is on the ground as its ankle crosses the door plane")
-        start = min(last_on + 1, n - 1)
-        foot.off = _refine_start(foot.speed, start, min(start + int(0.3 * fps), cross), level, ramp_top)
-        foot.off = max(foot.off, int(before[0]))
-        stance = last_on - _run_start(foot.contact, last_on) + 1
+        stance_start = _run_start(foot.contact, last_on)
+        # the lift: first frame of the final rise above `touch` that ends the stance
+        k = last_on + 1
+        if k < n and h[k] > p.touch_height:
+            while k - 1 > stance_start and h[k - 1] > p.touch_height:
+                k -= 1
+        else:
+            while k < min(cross, n - 1) and h[k] <= p.touch_height:
+                k += 1
+        foot.off = int(min(k, n - 1))
+        stance = last_on - stance_start + 1
         foot.conf_off = float(min(1.0, stance / (0.2 * fps)) * (1.0 if foot.off <= cross else 0.3))
     else:
         foot.notes.append("the foot is never on the ground before it crosses the door plane")
     if len(after):
         first_on = int(after[0])
-        foot.land = _refine_end(foot.speed, max(cross, first_on - int(0.3 * fps)), first_on, level, ramp_top)
-        foot.land = min(max(foot.land, cross), n - 1)
-        dz = float(np.median(foot.floor_low[first_on:first_on + max(2, int(0.1 * fps))]))
-        rest = _run_end(foot.contact, first_on) - first_on
-        foot.conf_land = float(min(1.0, rest / (0.2 * fps)) * max(0.0, 1.0 - abs(dz) / p.floor_tolerance))
+        rest_end = _run_end(foot.contact, first_on)
+        level = float(np.median(h[first_on:max(first_on + 1, min(rest_end, first_on + int(0.2 * fps)))]))
+        dz = level - layout.floor_height
         if abs(dz) > p.floor_tolerance:
             foot.notes.append(f"it comes to rest {dz:+.2f} m from the car floor height "
                               f"({layout.floor_height:.2f} m)")
+            level = layout.floor_height
+        k = first_on
+        lo = cross if foot.off is None else max(cross, foot.off)
+        while k - 1 > lo and foot.inboard[k - 1] and h[k - 1] - level <= p.touch_height:
+            k -= 1
+        foot.land = int(k)
+        rest = rest_end - first_on
+        foot.conf_land = float(min(1.0, rest / (0.2 * fps)) * max(0.0, 1.0 - abs(dz) / p.floor_tolerance))
     else:
         foot.notes.append("it never comes to rest on the car floor")
 
@@ -303,7 +305,7 @@ def detect_events(motion: Motion, layout: Layout, params: EventParams | None = N
 
     hips = {}
     for s in "lr":
-        hips[s] = _last_crossing(motion.joint(f"hip_{s}")[:, 1])
+        hips[s] = _plane_crossing(motion.joint(f"hip_{s}")[:, 1], p.plane_margin)
     hip_order = sorted("lr", key=lambda s: hips[s][0] if hips[s][0] is not None else 1 << 30)
     for rank, s in zip(("1", "2"), hip_order):
         frame, count = hips[s]

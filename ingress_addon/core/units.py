@@ -12,7 +12,9 @@ y = 0 with the car on +Y.  The conversion of a clip is, in this order:
    (more than 60 degrees away from +Y and at least 0.2 m), the motion is turned about Z by the
    quarter turn that makes it travel towards +Y, into the car; otherwise it is kept;
 4. ground: shifted along Z so that the lowest foot point (ankles, toes and their End Sites) over
-   the first half second is at z = 0;
+   the first half second (its 5th percentile over those frames, so one odd frame does not count)
+   is at z = 0 -- unless it is already within GROUND_TOLERANCE of 0 (``ground="auto"``, the
+   default: the file's own floor is kept);
 5. the optional rigid `Offset` (x, y, z in metres, yaw in degrees about Z) for the placement
    relative to the door, per motion or per import.
 
@@ -52,6 +54,10 @@ STATURE_RANGE = (1.4, 2.0)
 _TYPICAL_STATURE = 1.70
 GROUND_WINDOW_S = 0.5
 """Length of the start of the clip over which the lowest foot point defines the ground (s)."""
+GROUND_TOLERANCE = 0.03
+"""With ground="auto", a clip whose lowest foot point starts within this of z = 0 is taken as
+already standing on its capture floor (motion-capture systems calibrate the floor as 0; toe End
+Sites sit a few millimetres above or below the sole) and is not shifted (m)."""
 
 
 class UnitsError(ValueError):
@@ -279,7 +285,7 @@ def convert(
     up: str | None = None,
     offset: Offset | str | tuple | None = None,
     facing: str = "auto",
-    ground: bool = True,
+    ground: bool | str = "auto",
 ) -> tuple[Conversion, np.ndarray]:
     """The conversion and (F, P, 3) positions of every clip point (End Sites too) in the add-on frame."""
     file_name = os.path.basename(clip.path)
@@ -311,9 +317,13 @@ def convert(
     if turns:
         warnings.append(f"turned {90 * turns} degrees about Z so that the motion travels towards +Y")
     ground_shift = 0.0
+    if ground not in ("auto", True, False):
+        raise UnitsError(f"ground must be 'auto', True or False, got {ground!r}")
     if ground:
         n = max(1, min(clip.frames, int(round(GROUND_WINDOW_S * clip.fps))))
-        ground_shift = -float(pts[:n, _foot_points(clip, mapping), 2].min())
+        lowest = float(np.percentile(pts[:n, _foot_points(clip, mapping), 2].min(axis=1), 5))
+        if ground is True or abs(lowest) > GROUND_TOLERANCE:
+            ground_shift = -lowest
     conv = Conversion(unit=unit_name, scale=scale, up=up, unit_detected=unit_detected,
                       up_detected=up_detected, stature=float(stature), facing_turns=turns,
                       ground_shift=ground_shift, offset=offset, warnings=warnings)
@@ -331,7 +341,7 @@ def to_motion(
     up: str | None = None,
     offset: Offset | str | tuple | None = None,
     facing: str = "auto",
-    ground: bool = True,
+    ground: bool | str = "auto",
 ) -> Motion:
     """The clip as a skeleton.Motion in the add-on frame (metres, Z up, on the ground).
 
@@ -348,7 +358,7 @@ def convert_motion(
     up: str | None = None,
     offset: Offset | str | tuple | None = None,
     facing: str = "auto",
-    ground: bool = True,
+    ground: bool | str = "auto",
 ) -> tuple[Motion, Conversion]:
     """to_motion, also returning the Conversion."""
     conv, world = convert(clip, mapping, unit, up, offset, facing, ground)
