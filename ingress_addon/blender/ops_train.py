@@ -1,0 +1,298 @@
+"""Train the motion map: INGRESS_OT_train_map (background thread, progress, Esc cancels).
+
+Interactive: ``invoke`` gathers the library's features into numpy on the main thread, a worker
+thread runs ``core.motion_map.train_map`` on those arrays only (it never touches bpy) and reports
+``(iteration, -log posterior)`` through a ``queue.Queue``; the modal handler, woken by an event
+timer, shows the progress in the status bar, the window's progress cursor and the Train panel.
+Esc (or the panel's Cancel button) sets a ``threading.Event`` that the training callback checks
+after every optimiser iteration: the fit raises ``Cancelled`` and the stored map is left as it
+was.  A failure is reported and also leaves the stored map untouched.  Only a finished fit is
+written into the scene, on the main thread, as one undo step.
+
+Background mode (``blender -b``) has no event loop: the same operator trains synchronously in
+``execute`` (and ``invoke`` falls back to it).  Scripts and tests call ``train_scene(scene)``.
+
+The job (``TrainJob``) is the same object either way: ``run()`` is the worker body, ``poll()``
+drains the queue, ``finish()`` applies the outcome; the tests drive it without a thread.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from typing import Any
+
+import bpy
+from bpy.props import IntProperty
+
+from ..core.motion_map import Cancelled, MapInputError, MotionMap, TrainingSet, build_training_set, train_map
+from . import map_model
+
+_state: dict[str, Any] = {"job": None}
+TIMER_STEP = 0.1
+
+
+class TrainJob:
+    """One training run of a scene's library (see the module docstring)."""
+
+    def __init__(self, scene: Any, seed: int | None = None, max_iters: int | None = None) -> None:
+        group = map_model.props.settings(scene).map
+        self.scene_name = scene.name
+        self.seed = int(group.seed if seed is None else seed)
+        self.max_iters = int(group.max_iters if max_iters is None else max_iters)
+        self.training_set: TrainingSet = build_training_set(map_model.gather_entries(scene))
+        self.queue: queue.Queue = queue.Queue()
+        self.cancel_event = threading.Event()
+        self.thread: threading.Thread | None = None
+        self.iteration = 0
+        self.nll: float | None = None
+        self.started = time.perf_counter()
+        self.seconds = 0.0
+        self.outcome: str | None = None  # "done", "cancelled", "error"
+        self.result: MotionMap | None = None
+        self.error: str = ""
+        self.exception: BaseException | None = None
+
+    # worker side: numpy only ---------------------------------------------------------------
+    def callback(self, iteration: int, nll: float) -> bool:
+        self.queue.put(("progress", iteration, nll))
+        return not self.cancel_event.is_set()
+
+    def run(self) -> None:
+        """The worker body: fit, then put ("done", map) / ("cancelled",) / ("error", text)."""
+        try:
+            mmap = train_map(self.training_set, seed=self.seed, max_iters=self.max_iters,
+                             callback=self.callback)
+        except Cancelled:
+            self.queue.put(("cancelled",))
+        except Exception as exc:  # reported on the main thread
+            self.exception = exc
+            self.queue.put(("error", str(exc) or type(exc).__name__))
+        else:
+            self.queue.put(("done", mmap))
+
+    def start(self) -> None:
+        self.thread = threading.Thread(target=self.run, name="ingress-train-map", daemon=True)
+        self.thread.start()
+
+    def cancel(self) -> None:
+        self.cancel_event.set()
+
+    # main-thread side ------------------------------------------------------------------------
+    def poll(self) -> bool:
+        """Drain the queue; True once the worker has finished."""
+        while True:
+            try:
+                item = self.queue.get_nowait()
+            except queue.Empty:
+                break
+            if item[0] == "progress":
+                self.iteration, self.nll = int(item[1]), float(item[2])
+            else:
+                self.outcome = item[0]
+                self.seconds = time.perf_counter() - self.started
+                if item[0] == "done":
+                    self.result = item[1]
+                elif item[0] == "error":
+                    self.error = item[1]
+        return self.outcome is not None
+
+    @property
+    def fraction(self) -> float:
+        return min(self.iteration / max(self.max_iters, 1), 1.0)
+
+    def status_text(self) -> str:
+        nll = f", -log p {self.nll:.1f}" if self.nll is not None else ""
+        what = "Cancelling" if self.cancel_event.is_set() else "Training map"
+        return (f"{what}: {self.training_set.n} motions, iteration {self.iteration}/{self.max_iters}{nll}"
+                " (Esc cancels)")
+
+    def finish(self) -> tuple[str, str]:
+        """Apply the outcome to the scene: (report level, message).  The map is stored only when
+        the fit finished; otherwise the scene's previous map stays."""
+        scene = bpy.data.scenes.get(self.scene_name)
+        if self.outcome == "done" and self.result is not None:
+            if scene is None:
+                return "ERROR", f"scene '{self.scene_name}' is gone: the trained map was dropped"
+            map_model.store_map(scene, self.result)
+            mmap = self.result
+            acc = mmap.loo_strategy_accuracy()
+            acc_text = f", leave-one-out strategy accuracy {acc * 100:.0f}%" if acc is not None else ""
+            left = f", {len(mmap.excluded)} left out" if mmap.excluded else ""
+            msg = (f"Map trained on {mmap.n} motions in {self.seconds:.2f} s "
+                   f"({mmap.info.get('iterations')} iterations{left}{acc_text})")
+            _set_message(scene, msg)
+            return ("WARNING" if mmap.warnings else "INFO"), msg
+        if self.outcome == "cancelled":
+            msg = "Training cancelled: the previous map is unchanged"
+            _set_message(scene, msg)
+            return "WARNING", msg
+        msg = f"Training failed: {self.error or 'unknown error'} (the previous map is unchanged)"
+        _set_message(scene, msg)
+        return "ERROR", msg
+
+
+def _set_message(scene: Any, text: str) -> None:
+    if scene is not None:
+        map_model.props.settings(scene).map.last_message = text
+
+
+def current_job() -> TrainJob | None:
+    """The running interactive training, if any (the panel shows its progress)."""
+    job = _state["job"]
+    return job if job is not None and job.outcome is None else None
+
+
+def train_scene(scene: Any, seed: int | None = None, max_iters: int | None = None) -> MotionMap:
+    """Train synchronously and store the map in the scene; MapInputError / Cancelled / other errors
+    propagate and leave the stored map untouched.  Returns the new map."""
+    job = TrainJob(scene, seed, max_iters)
+    job.run()
+    job.poll()
+    if job.outcome == "cancelled":
+        raise Cancelled("training cancelled")
+    if job.outcome != "done":
+        raise job.exception or RuntimeError(job.error)
+    job.finish()
+    return job.result
+
+
+class INGRESS_OT_train_map(bpy.types.Operator):
+    """Train the motion map on the library's motions, in the background (Esc cancels, keeping the old map)"""
+
+    bl_idname = "ingress.train_map"
+    bl_label = "Train Map"
+    bl_options = {"REGISTER", "UNDO"}
+
+    seed: IntProperty(name="Seed", description="Training seed (-1: the scene's setting)", default=-1, min=-1)
+    max_iters: IntProperty(name="Max Iterations", description="Optimiser iteration cap (0: the scene's "
+                           "setting)", default=0, min=0)
+
+    _timer = None
+    _job: TrainJob | None = None
+
+    @classmethod
+    def poll(cls, context: Any) -> bool:
+        return (context.scene is not None and hasattr(context.scene, "ingress")
+                and current_job() is None)
+
+    def _args(self) -> tuple[int | None, int | None]:
+        return (None if self.seed < 0 else self.seed, None if self.max_iters <= 0 else self.max_iters)
+
+    def _report_warnings(self, job: TrainJob) -> None:
+        for w in job.training_set.warnings:
+            self.report({"WARNING"}, w)
+
+    def execute(self, context: Any) -> set:
+        try:
+            job = TrainJob(context.scene, *self._args())
+        except MapInputError as exc:
+            self.report({"ERROR"}, f"Cannot train the map: {exc}")
+            return {"CANCELLED"}
+        self._report_warnings(job)
+        job.run()
+        job.poll()
+        level, msg = job.finish()
+        self.report({level}, msg)
+        return {"FINISHED"} if job.outcome == "done" else {"CANCELLED"}
+
+    def invoke(self, context: Any, event: Any) -> set:
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            job = TrainJob(context.scene, *self._args())
+        except MapInputError as exc:
+            self.report({"ERROR"}, f"Cannot train the map: {exc}")
+            return {"CANCELLED"}
+        self._report_warnings(job)
+        self._job = job
+        _state["job"] = job
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(TIMER_STEP, window=context.window)
+        wm.progress_begin(0, job.max_iters)
+        wm.modal_handler_add(self)
+        job.start()
+        _status(context, job.status_text())
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context: Any, event: Any) -> set:
+        job = self._job
+        if event.type == "ESC" and event.value == "PRESS":
+            job.cancel()
+            _status(context, job.status_text())
+            return {"RUNNING_MODAL"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        done = job.poll()
+        context.window_manager.progress_update(job.iteration)
+        _status(context, job.status_text())
+        _redraw_panels(context)
+        if not done:
+            return {"PASS_THROUGH"}
+        self._cleanup(context)
+        level, msg = job.finish()
+        self.report({level}, msg)
+        return {"FINISHED"} if job.outcome == "done" else {"CANCELLED"}
+
+    def cancel(self, context: Any) -> None:
+        """Blender ended the operator (file load, window closed): stop the worker, keep the old map."""
+        if self._job is not None:
+            self._job.cancel()
+        self._cleanup(context)
+
+    def _cleanup(self, context: Any) -> None:
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        _status(context, None)
+        if _state["job"] is self._job:
+            _state["job"] = None
+        _redraw_panels(context)
+
+
+class INGRESS_OT_cancel_training(bpy.types.Operator):
+    """Stop the running map training; the previous map stays"""
+
+    bl_idname = "ingress.cancel_training"
+    bl_label = "Cancel Training"
+    bl_options = {"INTERNAL"}
+
+    @classmethod
+    def poll(cls, context: Any) -> bool:
+        return current_job() is not None
+
+    def execute(self, context: Any) -> set:
+        job = current_job()
+        if job is not None:
+            job.cancel()
+        return {"FINISHED"}
+
+
+def _status(context: Any, text: str | None) -> None:
+    workspace = getattr(context, "workspace", None)
+    if workspace is not None:
+        workspace.status_text_set(text)
+
+
+def _redraw_panels(context: Any) -> None:
+    screen = getattr(context, "screen", None)
+    if screen is None:
+        return
+    for area in screen.areas:
+        if area.type == "VIEW_3D":
+            area.tag_redraw()
+
+
+CLASSES = (INGRESS_OT_train_map, INGRESS_OT_cancel_training)
+
+
+def unregister_extra() -> None:
+    job = _state["job"]
+    if job is not None:
+        job.cancel()
+        if job.thread is not None:
+            job.thread.join(timeout=5.0)
+    _state["job"] = None

@@ -1,0 +1,195 @@
+"""`train FILES_OR_DIR... --out MODEL.json [--png MAP.png]`: train a motion map from captured motions.
+
+Pure Python (no Blender): every file is read, mapped, converted to metres / Z up and given its
+events exactly as the importer does (core.capture.load_capture); the 144-D features go through
+core.motion_map (validation, scaling, GPLVM) and the map is written as the same JSON record the
+.blend keeps (``MotionMap.to_dict``), plus an optional PNG of the map with a legend.
+
+Events (``--events``): ``detect`` (default) uses the automatic detection, as the Blender library
+does on import; ``sidecar`` uses the ``events`` of each file's JSON sidecar (hand-marked or ground
+truth); ``auto`` takes the sidecar's when it has all eight, else the detected ones.  Motions whose
+detection reports a problem, or that lack an event, are left out with a warning naming them.
+
+Errors (a file that cannot be read, NaN features, fewer than 3 usable motions, an output folder
+that does not exist) give one line on stderr naming the file and the problem and exit status 1;
+outputs are written to temporary files and renamed into place only when everything succeeded, so
+nothing half-written is left and an existing model is not touched on failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+
+from ..core import layout as core_layout
+from ..core import map_raster
+from ..core.capture import CaptureError, list_motion_files, load_capture
+from ..core.motion_map import DEFAULT_MAX_ITERS, MotionEntry, MotionMap, build_training_set, entry_from_motion
+from ..core.motion_map import train_map as core_train_map
+from ..core.skeleton import EVENTS
+from . import CliError
+
+EVENT_SOURCES = ("detect", "sidecar", "auto")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("files", nargs="+", metavar="FILES_OR_DIR", help="BVH files or folders of BVH files")
+    parser.add_argument("--out", required=True, metavar="MODEL.json", help="where to write the trained map")
+    parser.add_argument("--png", default=None, metavar="MAP.png", help="also write a picture of the map")
+    parser.add_argument("--seed", type=int, default=0, help="training seed (default 0; deterministic)")
+    parser.add_argument("--max-iters", type=int, default=DEFAULT_MAX_ITERS,
+                        help=f"cap on optimiser iterations (default {DEFAULT_MAX_ITERS})")
+    parser.add_argument("--layout", default=None, choices=tuple(core_layout.PRESETS),
+                        help="car layout of files whose sidecar names none "
+                             f"(default {next(iter(core_layout.PRESETS))})")
+    parser.add_argument("--events", default="detect", choices=EVENT_SOURCES,
+                        help="where the 8 keyframe events come from (default: detect)")
+    parser.add_argument("--unit", default=None, help="length unit of the files; detected when omitted")
+    parser.add_argument("--up", default=None, type=str.upper, choices=("Y", "Z"),
+                        help="up axis of the files; detected when omitted")
+    parser.add_argument("--size", type=int, default=400, help="PNG map size in pixels (default 400)")
+    parser.add_argument("--colour-by", default="label", choices=("label", "layout"),
+                        help="PNG dot colours: strategy label (default) or layout")
+    parser.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
+
+
+@dataclass
+class TrainResult:
+    motion_map: MotionMap
+    warnings: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def _stamp(events: dict) -> str:
+    text = json.dumps({e: events.get(e) for e in EVENTS}, sort_keys=True)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def _motion_ids(files: list[str]) -> list[str]:
+    """File names as ids; the path as given where two files share a name."""
+    names = [os.path.basename(f) for f in files]
+    return [n if names.count(n) == 1 else f for n, f in zip(names, files)]
+
+
+def load_entries(files: list[str], *, layout: core_layout.Layout | None = None, events: str = "detect",
+                 unit: str | None = None, up: str | None = None) -> list[MotionEntry]:
+    """One training candidate per file; CaptureError / MapInputError name the file."""
+    if events not in EVENT_SOURCES:
+        raise CliError(f"--events must be one of {', '.join(EVENT_SOURCES)}, got {events!r}")
+    entries = []
+    for path, motion_id in zip(files, _motion_ids(files)):
+        capture = load_capture(path, layout=layout, unit=unit, up=up, detect=events != "sidecar")
+        side = (capture.sidecar or {}).get("events") or {}
+        side_complete = all(side.get(e) is not None for e in EVENTS)
+        problems: list[str] = []
+        if events == "sidecar" or (events == "auto" and side_complete):
+            frames = {e: side.get(e) for e in EVENTS}
+            if not side:
+                problems.append("its sidecar gives no events")
+        else:
+            frames = dict(capture.events.frames)
+            problems.extend(str(p) for p in capture.events.problems)
+        entries.append(entry_from_motion(motion_id, capture.motion, frames, label=capture.strategy,
+                                         layout=capture.layout.name, stamp=_stamp(frames),
+                                         problems=problems, source=os.path.abspath(path)))
+    return entries
+
+
+def train_files(files: list[str], *, seed: int = 0, max_iters: int = DEFAULT_MAX_ITERS,
+                layout: core_layout.Layout | None = None, events: str = "detect", unit: str | None = None,
+                up: str | None = None, callback=None) -> TrainResult:
+    """Read the files and train a map (the API behind the command)."""
+    start = time.perf_counter()
+    ts = build_training_set(load_entries(files, layout=layout, events=events, unit=unit, up=up))
+    mmap = core_train_map(ts, seed=seed, max_iters=max_iters, callback=callback)
+    return TrainResult(mmap, list(ts.warnings), time.perf_counter() - start)
+
+
+def _check_output(path: str, what: str) -> str:
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise CliError(f"{path}: the folder for the {what} does not exist")
+    if os.path.isdir(path):
+        raise CliError(f"{path}: is a folder, expected a file name for the {what}")
+    return os.path.abspath(path)
+
+
+def _temp_beside(path: str, suffix: str) -> str:
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=suffix,
+                               dir=os.path.dirname(path))
+    os.close(fd)
+    return tmp
+
+
+def write_outputs(mmap: MotionMap, out: str, png: str | None = None, *, size: int = 400,
+                  colour_by: str = "label") -> None:
+    """Write the model JSON (and PNG) through temporary files renamed at the end (all or nothing)."""
+    targets = [(out, json.dumps(mmap.to_dict(), indent=1).encode("utf-8") + b"\n")]
+    if png:
+        image = map_raster.render_motion_map(mmap, size, colour_by=colour_by, legend=True)
+        targets.append((png, map_raster.encode_png(image.rgba)))
+    temps: list[str] = []
+    try:
+        for path, data in targets:
+            tmp = _temp_beside(path, ".tmp")
+            temps.append(tmp)
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+        backups = []
+        for (path, _), tmp in zip(targets, temps):
+            if os.path.exists(path) and len(targets) > 1:
+                backup = _temp_beside(path, ".old")
+                os.replace(path, backup)
+                backups.append((path, backup))
+        try:
+            for (path, _), tmp in zip(targets, temps):
+                os.replace(tmp, path)
+        except BaseException:
+            for path, backup in backups:
+                os.replace(backup, path)
+            raise
+        for _, backup in backups:
+            os.unlink(backup)
+    finally:
+        for tmp in temps:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = _check_output(args.out, "model")
+    png = _check_output(args.png, "map picture") if args.png else None
+    if png is not None and png == out:
+        raise CliError(f"{args.png}: --png and --out name the same file")
+    if args.size < 32 or args.size > 4096:
+        raise CliError(f"--size {args.size}: expected 32..4096 pixels")
+    if args.max_iters < 1:
+        raise CliError(f"--max-iters {args.max_iters}: expected at least 1")
+    layout = core_layout.preset(args.layout) if args.layout else None
+    try:
+        files = list_motion_files(args.files)
+    except CaptureError as exc:
+        raise CliError(str(exc)) from None
+    result = train_files(files, seed=args.seed, max_iters=args.max_iters, layout=layout, events=args.events,
+                         unit=args.unit, up=args.up)
+    for w in result.warnings:
+        print(f"train: warning: {w}", file=sys.stderr)
+    mmap = result.motion_map
+    write_outputs(mmap, out, png, size=args.size, colour_by=args.colour_by)
+    if not args.quiet:
+        info = mmap.info
+        acc = mmap.loo_strategy_accuracy()
+        groups = ", ".join(f"{k} {mmap.labels.count(k)}" for k in mmap.group_labels()) or "no labels"
+        print(f"trained a map of {mmap.n} motions ({groups}) in {result.seconds:.2f} s: "
+              f"{info.get('iterations')} iterations, "
+              f"{'converged' if info.get('converged') else 'stopped at the cap'}")
+        if acc is not None:
+            print(f"leave-one-out 1-NN strategy accuracy on the map: {acc * 100:.1f}%")
+        print(f"model: {args.out}" + (f"\nmap picture: {args.png}" if png else ""))
+    return 0
