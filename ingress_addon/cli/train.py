@@ -23,8 +23,8 @@ import hashlib
 import json
 import os
 import sys
-import tempfile
 import time
+import uuid
 from dataclasses import dataclass, field
 
 from ..core import layout as core_layout
@@ -121,10 +121,15 @@ def _check_output(path: str, what: str) -> str:
 
 
 def _temp_beside(path: str, suffix: str) -> str:
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=suffix,
-                               dir=os.path.dirname(path))
-    os.close(fd)
-    return tmp
+    """A new empty file beside ``path`` with the usual permissions (mkstemp would make it 0600)."""
+    folder, name = os.path.split(path)
+    while True:
+        tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:10]}{suffix}")
+        try:
+            with open(tmp, "xb"):
+                return tmp
+        except FileExistsError:  # pragma: no cover - a 40-bit collision
+            continue
 
 
 def write_outputs(mmap: MotionMap, out: str, png: str | None = None, *, size: int = 400,

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
+import uuid
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -248,6 +248,11 @@ def draw_text(img: np.ndarray, x: int, y_top: int, text: str, rgb: Sequence[floa
 # --------------------------------------------------------------------------------------------
 
 
+def default_dot_radius(width: int, height: int) -> float:
+    """Dot radius in pixels for a map of this size: 2 px at 150, 5 px at 400."""
+    return max(2.0, float(round(min(width, height) / 80.0)))
+
+
 def render_map(
     variance: np.ndarray,
     bounds: tuple[float, float, float, float],
@@ -273,7 +278,7 @@ def render_map(
     if len(keys) != pts.shape[0]:
         raise ValueError(f"{pts.shape[0]} points but {len(keys)} keys")
     cols = dict(colours) if colours is not None else category_colours(keys)
-    radius = float(dot_radius) if dot_radius is not None else max(2.0, round(min(nx, ny) / 55.0))
+    radius = float(dot_radius) if dot_radius is not None else default_dot_radius(nx, ny)
 
     map_rgba = shade_variance(var, vmin, vmax)
     scale = max(1, int(round(min(nx, ny) / 160.0)))
@@ -406,10 +411,10 @@ def write_png(path: str | os.PathLike, rgba: np.ndarray) -> None:
     """Write ``encode_png(rgba)`` to ``path`` atomically (a temporary file, then a rename)."""
     data = encode_png(rgba)
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".png", dir=folder)
+    folder, name = os.path.split(os.path.abspath(path))
+    tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:10]}.tmp")
     try:
-        with os.fdopen(fd, "wb") as fh:
+        with open(tmp, "xb") as fh:  # the usual permissions, unlike mkstemp's 0600
             fh.write(data)
         os.replace(tmp, path)
     except BaseException:

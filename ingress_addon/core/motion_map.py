@@ -61,6 +61,11 @@ FORMAT_NAME = "ingress_addon.motion_map"
 FORMAT_VERSION = 1
 MIN_MOTIONS = 3
 DEFAULT_MAX_ITERS = 1000
+MAP_FTOL = 1e-7
+"""The fit ends when an iteration improves the objective by less than this, relative (L-BFGS-B
+ftol).  On the 80-clip sample set the map then differs from the fully converged one (ftol 1e-12,
+1707 iterations) by < 0.3 % of its extent and by 0.12 in -log posterior (of 926), in about 300
+iterations instead of 1000 capped ones (see benchmarks/results/map.md)."""
 IDENTICAL_TOL = 1e-9
 """Two features closer than this times the data's RMS spread count as identical."""
 
@@ -507,19 +512,21 @@ def train_map(
     seed: int = 0,
     max_iters: int = DEFAULT_MAX_ITERS,
     callback: ProgressCallback | None = None,
+    ftol: float = MAP_FTOL,
 ) -> MotionMap:
     """Fit the GPLVM (2-D, RBF + bias + white, PCA start) to the scaled features.
 
     ``callback(iteration, neg_log_posterior)`` runs after every optimiser iteration; returning
     False raises ``Cancelled`` and nothing is returned (so a caller's previous map stays as it
-    was).  Deterministic for a given training set and seed.
+    was).  Deterministic for a given training set and seed.  ``ftol``: see MAP_FTOL.
     """
     ts = training_set
     if ts.n < MIN_MOTIONS:
         raise MapInputError(f"need at least {MIN_MOTIONS} usable motions to train a map, got {ts.n}")
     mean, scale = feature_scaling(ts.features)
     scaled = (ts.features - mean) / scale
-    model = _gplvm.GPLVM.fit(scaled, 2, max_iters=int(max_iters), seed=int(seed), callback=callback)
+    model = _gplvm.GPLVM.fit(scaled, 2, max_iters=int(max_iters), seed=int(seed), callback=callback,
+                             ftol=float(ftol))
     return MotionMap(model=model, ids=list(ts.ids), labels=list(ts.labels), layouts=list(ts.layouts),
                      stamps=list(ts.stamps), feature_mean=mean, feature_scale=scale, seed=int(seed),
                      max_iters=int(max_iters), excluded=dict(ts.excluded), warnings=list(ts.warnings),

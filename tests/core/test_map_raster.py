@@ -74,7 +74,7 @@ def test_dots_where_expected_with_their_colours():
 def test_marker_drawn_at_point():
     var = np.full((80, 80), 0.5)
     img = raster.render_map(var, (0, 7.9, 0, 7.9), np.zeros((0, 2)), [], point=(4.0, 2.0), vmin=0, vmax=1)
-    r = 2 * max(2.0, round(80 / 55.0)) + 1
+    r = 2 * raster.default_dot_radius(80, 80) + 1
     c0, r0 = 40, 20
     np.testing.assert_allclose(img.rgba[r0, c0, :3], (0, 0, 0))  # cross-hair centre
     np.testing.assert_allclose(img.rgba[r0, c0 + int(r), :3], (1, 1, 1))  # white ring
