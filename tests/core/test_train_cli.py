@@ -19,8 +19,9 @@ from ingress_addon.core.skeleton import EVENTS
 
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
 PICK = [
-    "car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0", "car3_sports_A_head_first_M95_t1",
-    "car1_small_wagon_B_hips_first_F50_t0", "car4_sedan_B_hips_first_M05_t0", "car2_wagon_B_hips_first_M95_t1",
+    "car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0",
+    "car3_sports_A_head_first_M95_t1", "car1_small_wagon_B_hips_first_F50_t0",
+    "car4_sedan_B_hips_first_M05_t0", "car2_wagon_B_hips_first_M95_t1",
 ]
 
 
