@@ -7,7 +7,7 @@ the add-on and its tests never import it)::
 
 Same problem for both, in the same process: the oil-flow data centred (not scaled), kernel
 RBF + bias + white, the same PCA initial latent points and initial hyper-parameters, latent prior
-N(0, I / 0.1), lengthscale fixed at 1 (see gplvm.py: with a prior on X it is not identifiable),
+N(0, I / 0.01), lengthscale fixed at 1 (see gplvm.py: with a prior on X it is not identifiable),
 variances optimised in log space (GPy: ``Exponent`` transform instead of its default softplus),
 scipy L-BFGS-B with the same m (10), factr and pgtol, and the same iteration cap (GPy's
 ``optimize(max_iters=...)`` also caps function evaluations at the same number).  GPy has a Gaussian
@@ -59,7 +59,7 @@ from ingress_addon.core import gplvm  # noqa: E402
 from ingress_addon.core.gplvm import GPLVM, loo_nn_errors, pca, variance_grid  # noqa: E402
 
 OIL = ROOT.parent / "shared" / "data" / "oilflow"
-PRIOR = 0.1  # the gplvm default prior precision
+PRIOR = 0.01  # the gplvm default prior precision
 FTOL, GTOL, MAXCOR = 1e-10, 1e-6, 10  # the gplvm defaults
 
 try:

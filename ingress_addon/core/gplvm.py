@@ -7,47 +7,65 @@ Model
 The rows of Y (N x D) are centred (the column mean is stored in ``mean``) and, only if
 ``scale=True``, divided by the column standard deviation (stored in ``scale``; columns with zero
 spread keep scale 1).  Default ``scale=False``: the motion features share units, and PCA of the
-centred, unscaled oil-flow data reproduces Lawrence's reference (20 / 162 1-NN errors), while
-scaling it does not (38 / 264).  Every column of the normalised data Yn is an independent GP over
-the latent points X (N x q) with the kernel::
+centred, unscaled oil-flow data reproduces Lawrence's reference (20 / 162 latent 1-NN errors),
+while scaling it does not (38 / 264).  Every column of the normalised data Yn is an independent
+GP over the latent points X (N x q) with the kernel::
 
     k(x, x') = a exp(-|x - x'|^2 / (2 l^2)) + b + w [x is x']      (RBF + bias + white)
 
 The fit maximises log p(Yn | X, theta) + log N(X | 0, I / prior_precision) jointly over X and the
-log-parametrised hyper-parameters theta = (log a, log l, log b, log w) with L-BFGS-B and analytic
-gradients.  X starts at the PCA projection, rescaled so that the first component has unit standard
-deviation (the aspect ratio of the components is kept; the N(0, I) prior then acts at the scale
-of the data's main spread).  Everything is deterministic: PCA signs are fixed by convention and
-``seed`` only drives ``init="random"``.
+log-parametrised hyper-parameters theta = (log a, log b, log w) -- and log l if
+``fit_lengthscale=True`` -- with L-BFGS-B (unbounded, in log space) and analytic gradients.
 
-Fixed global settings (chosen once, documented, not tuned per data set): prior_precision = 1,
-initial a = mean column variance of Yn, l = 1, b = 0.1 a, w = 0.1 a, max_iters = 1000 L-BFGS-B
-iterations, bounds on every log-parameter (w >= 1e-6 a0) so that K stays positive definite.
+Why the lengthscale is fixed by default: K depends on X only through X / l, so with any prior on X
+the joint optimum does not exist -- the prior keeps rewarding a smaller map, X and l shrink together
+without end (measured on oil_100 with l free: l = 0.36, 0.05, 0.02, 0.009 after 100, 1000, 3000,
+10000 iterations, never converging).  Fixing l = 1 removes exactly that redundant direction: the
+latent unit is the lengthscale and the prior's width is measured in lengthscales.  The gradient
+with respect to log l is still implemented (and tested) for ``fit_lengthscale=True``.
+
+Fixed global settings (chosen once, the same for every data set; benchmarks/results/gplvm.md lists
+what else was tried): l = 1; prior_precision = 0.01, i.e. X ~ N(0, 10^2 I), a weak prior that only
+stops points drifting away; X starts at the PCA projection scaled so that the first component has
+unit standard deviation (the components' aspect ratio is kept); initial a = mean column variance
+of Yn, b = w = 0.1 a; L-BFGS-B memory 10, ftol 1e-10, gtol 1e-6, max_iters 1000.  On oil-flow this
+gives 3 latent 1-NN errors on 100 points (Lawrence: 4) and 1 on 1000 (Lawrence: 1); a stronger
+prior (0.1, 1) or starting at the prior's scale did worse on the 1000 points.  The objective has
+many local optima: which one L-BFGS-B reaches depends on the path, so results are deterministic
+(PCA signs fixed by convention, ``seed`` only for ``init="random"``) but not stable under tiny
+changes of the input.
 
 Robustness: NaN / inf in Y raises ValueError; the Cholesky factorisation falls back to a
 geometrically increasing jitter (1e-10 .. 1e-1 of the mean diagonal) and then to an eigenvalue
-clip; identical rows are fine (the white term keeps K positive definite).
+clip; identical rows are fine (the white term keeps K positive definite); the log-parameters are
+clipped to +-40 around their start inside the objective as an overflow guard.
 
 Blend weights for synthesis (METHOD.md section 6)
 -------------------------------------------------
 ``weights(r, smoothing)`` returns s = w + (1 - sum w) / N with w = K^-1 k(r), k(r) the noise-free
 cross-covariance (RBF + bias).  With centred features, s @ Y equals the posterior mean ``predict``.
 
-* ``smoothing=True``: K includes the white term.  At a training point r_i the blend reproduces
-  row i only up to the fitted noise (on oil_100 the relative error is ~0.1-0.2; see the tests).
+* ``smoothing=True`` (default): K includes the white term.  At a training point r_i the blend
+  reproduces row i up to the fitted noise: measured relative error 5e-3 (10 x 144 synthetic
+  motions, 5 % noise), 2e-2 (40 x 144, four groups), 8e-2 (oil_100); weights at the midpoints
+  between neighbouring points stay below 1.5 in magnitude in all three.
 * ``smoothing=False`` (interpolating): K excludes the white term and is inverted through its
   eigen-decomposition with the eigenvalues floored at ``interp_floor`` (default 1e-9) times the
-  largest one -- a pseudo-inverse that stays bounded when two motions nearly coincide (two
-  identical latent points get the average of their rows instead of an infinite weight).  At a
-  training point the blend reproduces the row to ~1e-6 relative or better on the measured data.
+  largest -- a pseudo-inverse, so coincident points get the average of their rows instead of an
+  infinite weight.  Exact only where the noise-free K is well conditioned: relative error 4e-13 on
+  the 10-motion map (midpoint weights < 1), but on crowded maps the noise-free K is numerically
+  singular (condition ~1e16) and the floored inverse is neither exact (1e-2 on 40 x 144 and
+  oil_100) nor tame (midpoint weights up to 64 on oil_100).  A larger floor tames the weights but
+  then reproduces no better than smoothing (floor 1e-6 on 40 x 144: the same 1e-2 as smoothing).
 
-Recommendation: synthesis should use the interpolating weights with the conditioning floor.  The
-group's own measured motions are then reproduced at their own points (a user who clicks on a
-motion gets that motion, not a noise-shrunk average of its neighbours), which the smoothing
-weights do not do; the floor bounds the weights where motions nearly coincide.  The price is
-larger and more often negative weights between points, which the link-length correction of
-section 6 absorbs; the smoothing weights remain available, e.g. for a preview.  The measured
-figures behind this choice are in benchmarks/results/gplvm.md.
+Recommendation: synthesis should use the smoothing weights (the default).  They are the GP
+posterior mean, bounded and smooth everywhere on the map, and they reproduce a motion at its own
+point up to what the 2-D map cannot explain (the fitted noise; ~0.5-2 % of a motion's deviation from
+the mean on synthesis-sized data).  Interpolation with a conditioning floor does give exact motions
+on small, well-separated maps, but its weights blow up as soon as motions crowd, and the same
+floor cannot serve both cases.  If exact reproduction at the measured motions is required, add a
+local correction on top of the smoothing weights (e.g. s + sum_i c_i(r) (e_i - s(r_i)) with a
+compact bump c_i, c_i(r_i) = 1, which keeps sum s = 1) rather than dropping the noise term.
 
 References: N. D. Lawrence, NIPS 2004; JMLR 6 (2005) 1783-1816.
 """
@@ -268,7 +286,7 @@ class GPLVM:
     lengthscale: float
     bias_variance: float
     white_variance: float
-    prior_precision: float = 0.1
+    prior_precision: float = 0.01
     interp_floor: float = 1e-9
     info: dict[str, Any] = field(default_factory=dict)
     _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
@@ -288,7 +306,7 @@ class GPLVM:
         latent_dim: int = 2,
         *,
         max_iters: int = 1000,
-        prior_precision: float = 0.1,
+        prior_precision: float = 0.01,
         scale: bool = False,
         init: str = "pca",
         init_latent: Any = None,
@@ -301,13 +319,20 @@ class GPLVM:
         ftol: float = 1e-10,
         maxcor: int = 10,
     ) -> GPLVM:
-        """Fit a GPLVM to the rows of y (N x D) and return a new model.
+        """Fit a GPLVM to the rows of y (N x D) and return a new model (see the module docstring).
 
+        ``scale``: also divide the centred columns by their standard deviation (default: centre
+        only).  ``prior_precision``: p of the latent prior N(0, I / p), in lengthscale units.
         ``init``: "pca" (default) or "random" (N(0, I) drawn with ``seed``); ``init_latent``
-        (N x q) overrides both.  ``callback(iteration, neg_log_posterior)`` is called after every
-        L-BFGS-B iteration; returning False raises ``Cancelled`` (an exception raised by the
-        callback propagates unchanged).  Either way nothing is returned, so no half-fitted model
-        can exist.  ``max_iters`` caps the L-BFGS-B iterations.
+        (N x q) overrides both.  ``fit_lengthscale``: optimise l too (then X and l shrink together
+        under the prior until ``max_iters``); ``lengthscale``: its (initial) value.
+        ``max_iters`` caps the L-BFGS-B iterations; ``gtol``, ``ftol``, ``maxcor`` are passed to
+        it.  ``interp_floor`` is stored for ``weights(smoothing=False)``.
+
+        ``callback(iteration, neg_log_posterior)`` is called after every L-BFGS-B iteration;
+        returning False raises ``Cancelled``, and an exception raised by the callback propagates
+        unchanged.  Either way nothing is returned, so no half-fitted model can exist.
+        Raises ValueError on NaN / inf or badly shaped input.
         """
         arr = _as_data(y)
         n, d = arr.shape
@@ -343,9 +368,9 @@ class GPLVM:
         var0 = var0 if var0 > 0.0 else 1.0
         theta0 = np.log([var0, lengthscale, 0.1 * var0, 0.1 * var0])
         # Unbounded L-BFGS-B in log space: bounds, even inactive ones, change the L-BFGS-B path
-        # (measured on oil_100: a worse local optimum, 600.5 vs 628.4 nats).  A fixed lengthscale
-        # is left out of the vector.  The log-parameters are clipped inside the objective to
-        # +-40 around their start only as a guard against overflow; the optimum is far inside.
+        # (measured on oil_100, prior 0.1: a worse optimum, 600.5 vs 628.4 nats).  A fixed
+        # lengthscale is left out of the vector.  The log-parameters are clipped inside the
+        # objective to +-40 around their start, only as a guard against overflow.
         free = np.array([True, fit_lengthscale, True, True])
         lo, hi = theta0 - 40.0, theta0 + 40.0
         nx = n * q
@@ -512,12 +537,13 @@ class GPLVM:
     def weights(self, x_star: Any, smoothing: bool = True) -> np.ndarray:
         """Blend weights s(r) over the training rows (METHOD.md section 6); each set sums to 1.
 
-        w = K^-1 k(r) and s = w + (1 - sum w) / N, so s @ Y is the posterior mean.  smoothing=True
-        uses K with the white term (a row is reproduced at its own point only up to the noise);
-        smoothing=False (default, recommended for synthesis) uses the noise-free K through an
-        eigenvalue-floored pseudo-inverse (floor ``interp_floor`` x largest eigenvalue), which
-        reproduces a row at its own point to ~1e-6 relative and stays bounded for coincident
-        points.  Weights may be negative.  Returns (M, N), or (N,) for a single 1-D point.
+        w = K^-1 k(r) and s = w + (1 - sum w) / N.  smoothing=True (default, recommended for
+        synthesis, see the module docstring) uses K with the white term, so s @ Y is the posterior
+        mean and a row is reproduced at its own point up to the fitted noise.  smoothing=False
+        uses the noise-free K through an eigenvalue-floored pseudo-inverse (floor
+        ``interp_floor`` x largest eigenvalue): exact at the data only where that K is well
+        conditioned, and large weights where points crowd.  Weights may be negative.  Returns
+        (M, N), or (N,) for a single 1-D point.
         """
         pts, single = self._points(x_star)
         kinv = self._factor()[1] if smoothing else self._interp_inverse()
