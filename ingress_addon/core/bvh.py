@@ -287,7 +287,11 @@ def parse_bvh(text: str, path: str = "<string>") -> BvhClip:
     channel_count = 0
     seen: dict[str, int] = {}
 
+    last_line = lines.items[-1][0]
+
     def fail(problem: str, line_no: int | None = None) -> BvhError:
+        if line_no == last_line and "truncated" not in problem:
+            problem = f"file is truncated ({problem})"
         return BvhError(path, problem + (f" (line {line_no})" if line_no else ""))
 
     def vector(words: list[str], line_no: int, what: str) -> tuple[float, float, float]:
@@ -326,12 +330,16 @@ def parse_bvh(text: str, path: str = "<string>") -> BvhClip:
                 raise fail("a JOINT inside an End Site", line_no)
             expect_open(f"{key} {name}")
             item = lines.next()
-            if item is None or item[1][0].upper() != "OFFSET":
-                raise fail(f"joint {name!r} has no OFFSET", item[0] if item else None)
+            if item is None:
+                raise fail(f"file is truncated inside joint {name!r}")
+            if item[1][0].upper() != "OFFSET":
+                raise fail(f"joint {name!r} has no OFFSET", item[0])
             offset = vector(item[1], item[0], f"joint {name!r}")
             item = lines.next()
-            if item is None or item[1][0].upper() != "CHANNELS":
-                raise fail(f"joint {name!r} has no CHANNELS line", item[0] if item else None)
+            if item is None:
+                raise fail(f"file is truncated inside joint {name!r}")
+            if item[1][0].upper() != "CHANNELS":
+                raise fail(f"joint {name!r} has no CHANNELS line", item[0])
             ch_line, ch_words = item
             try:
                 n_ch = int(ch_words[1])
@@ -359,8 +367,10 @@ def parse_bvh(text: str, path: str = "<string>") -> BvhClip:
             owner = stack[-1]
             expect_open("End Site")
             item = lines.next()
-            if item is None or item[1][0].upper() != "OFFSET":
-                raise fail(f"End Site of {joints[owner]['name']!r} has no OFFSET", item[0] if item else None)
+            if item is None:
+                raise fail(f"file is truncated inside the End Site of {joints[owner]['name']!r}")
+            if item[1][0].upper() != "OFFSET":
+                raise fail(f"End Site of {joints[owner]['name']!r} has no OFFSET", item[0])
             if joints[owner]["end_site"] is not None:
                 raise fail(f"joint {joints[owner]['name']!r} has two End Sites", item[0])
             joints[owner]["end_site"] = vector(item[1], item[0], f"End Site of {joints[owner]['name']!r}")

@@ -108,7 +108,11 @@ class Capture:
 
     @property
     def subject(self) -> str:
-        return str((self.sidecar or {}).get("subject", "") or "")
+        """Subject id: the sidecar's "subject" (a string, or a record with an "id")."""
+        value = (self.sidecar or {}).get("subject", "") or ""
+        if isinstance(value, dict):
+            value = value.get("id", "") or value.get("name", "")
+        return str(value)
 
 
 def list_motion_files(paths: list[str | os.PathLike] | str | os.PathLike) -> list[str]:

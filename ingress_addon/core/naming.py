@@ -99,7 +99,7 @@ _SIDED: dict[str, tuple[str, ...]] = {
     "hip": ("upleg", "upperleg", "thigh", "hip", "femur", "legupper", "uleg", "hipjoint"),
     "knee": ("leg", "knee", "shin", "calf", "lowerleg", "loleg", "crus", "leglower", "lleg", "shank"),
     "ankle": ("ankle", "foot", "heel"),
-    "toe": ("toebase", "toe", "toes", "ball", "toe1", "forefoot", "foot", "toeend", "toetip",
+    "toe": ("toebase", "toe", "toes", "ball", "toe0", "toe1", "forefoot", "foot", "toeend", "toetip",
             "toesend", "footend"),
     "shoulder": ("arm", "upperarm", "uparm", "humerus", "armupper", "shoulder"),
     "elbow": ("forearm", "elbow", "lowerarm", "loarm", "armlower", "farm"),
