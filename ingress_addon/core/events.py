@@ -237,8 +237,12 @@ def _entry_swing(foot: _Foot, fps: float, p: EventParams, layout: Layout) -> Non
             while k < min(cross, n - 1) and h[k] <= p.touch_height:
                 k += 1
         foot.off = int(min(k, n - 1))
-        stance = last_on - stance_start + 1
-        foot.conf_off = float(min(1.0, stance / (0.2 * fps)) * (1.0 if foot.off <= cross else 0.3))
+        # confidence: how long the foot stood (within touch height) before it lifted
+        j = foot.off - 1
+        while j >= 0 and h[j] <= p.touch_height:
+            j -= 1
+        stance = foot.off - 1 - j
+        foot.conf_off = float(min(1.0, stance / (0.15 * fps)) * (1.0 if foot.off <= cross else 0.3))
     else:
         foot.notes.append("the foot is never on the ground before it crosses the door plane")
     if len(after):

@@ -1,0 +1,171 @@
+"""Event detection against the sample data's ground truth, robustness, and flagged motions.
+
+The numbers of the issue are assertions here: on every sample clip, at least 95 % of all events
+within 2 frames of the sidecar (at 60 Hz; scaled for other rates) and none more than 5 off.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from ingress_addon.core.capture import load_capture  # noqa: E402
+from ingress_addon.core.events import check_events, detect_events, label  # noqa: E402
+from ingress_addon.core.layout import PRESETS  # noqa: E402
+from ingress_addon.core.skeleton import EVENTS, Motion  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+CLIPS = sorted((REPO / "sample_data" / "clips").glob("*.bvh"))
+needs_samples = pytest.mark.skipif(not CLIPS, reason="no sample data")
+
+
+@pytest.fixture(scope="module")
+def captures():
+    return [load_capture(p) for p in CLIPS]
+
+
+def _errors(frames: dict, truth: dict, scale: float = 1.0) -> np.ndarray:
+    """Per event: detected - truth in 60 Hz frames (inf when missing)."""
+    return np.array([np.inf if frames[e] is None else (frames[e] - truth[e] * scale) / scale for e in EVENTS])
+
+
+def _summary(errors: np.ndarray, what: str) -> tuple[float, float]:
+    a = np.abs(errors)
+    within = float(np.mean(a <= 2.0))
+    worst = float(a.max())
+    print(f"{what}: {a.size} events, {np.mean(a == 0) * 100:.1f} % exact, {within * 100:.1f} % within 2 "
+          f"frames, worst {worst:.1f} frames, missing {int(np.isinf(a).sum())}")
+    return within, worst
+
+
+@needs_samples
+def test_event_table_on_all_sample_clips(captures):
+    rows = []
+    header = f"{'clip':<44}" + "".join(f"{'E' + str(k):>5}" for k in range(1, 9))
+    header += "   (detected - truth, frames)"
+    print()
+    print(header)
+    for c in captures:
+        truth = c.sidecar["events"]
+        err = _errors(c.events.frames, truth)
+        rows.append(err)
+        cells = "".join(f"{'--' if np.isinf(e) else f'{e:+.0f}':>5}" for e in err)
+        print(f"{c.clip.name:<44}{cells}")
+    errors = np.array(rows)
+    per_event = np.abs(errors)
+    print(f"{'% within 2 frames':<44}" + "".join(f"{np.mean(per_event[:, k] <= 2) * 100:>5.0f}"
+                                                 for k in range(8)))
+    print(f"{'worst':<44}" + "".join(f"{per_event[:, k].max():>5.0f}" for k in range(8)))
+    within, worst = _summary(errors.ravel(), f"{len(captures)} sample clips")
+    assert len(captures) >= 40
+    assert within >= 0.95
+    assert worst <= 5
+    for c in captures:
+        assert c.events.problems == [], (c.file_name, c.events.problems)
+        assert min(c.events.confidence.values()) > 0.5, c.file_name
+        side = c.sidecar
+        if "first_foot" in side:
+            assert c.events.first_foot == side["first_foot"]
+
+
+def _perturbed(c, rng, sigma=0.0, rate=60.0) -> tuple[Motion, float]:
+    m = c.motion
+    pos = m.positions
+    scale = rate / m.fps
+    if scale != 1.0:
+        t = np.arange(0.0, m.frames - 1 + 1e-9, 1.0 / scale)
+        i0 = np.floor(t).astype(int)
+        i1 = np.minimum(i0 + 1, m.frames - 1)
+        w = (t - i0)[:, None, None]
+        pos = pos[i0] * (1.0 - w) + pos[i1] * w
+    if sigma:
+        pos = pos + rng.normal(0.0, sigma, pos.shape)
+    return Motion(pos, rate, m.joints, name=m.name), scale
+
+
+@needs_samples
+@pytest.mark.parametrize("sigma, rate", [(0.003, 60.0), (0.002, 120.0), (0.002, 30.0), (0.0, 100.0)])
+def test_noise_and_frame_rates(captures, sigma, rate):
+    rng = np.random.default_rng(7)
+    errors = []
+    for c in captures[::3]:
+        m, scale = _perturbed(c, rng, sigma, rate)
+        result = detect_events(m, c.layout)
+        errors.append(_errors(result.frames, c.sidecar["events"], scale))
+    within, worst = _summary(np.ravel(errors), f"noise {sigma * 1000:.0f} mm at {rate:.0f} Hz")
+    assert within >= 0.95
+    assert worst <= 5
+
+
+@needs_samples
+def test_an_approach_step_outside_is_ignored(captures):
+    c = captures[0]
+    m = c.motion
+    pos = m.positions.copy()
+    first = c.events.first_foot
+    off = c.sidecar["events"]["foot1_off"]
+    assert off > 30
+    # the first foot makes a small step outside (lifts 4 cm, moves 10 cm back and forth) before entering
+    k = np.arange(m.frames)
+    bump = np.clip(1.0 - np.abs(k - off // 2) / 8.0, 0.0, 1.0)
+    for j in (f"ankle_{first}", f"toe_{first}"):
+        idx = m.joints.index(j)
+        pos[:, idx, 2] += 0.04 * bump
+        pos[:, idx, 0] += 0.10 * bump
+    result = detect_events(Motion(pos, m.fps, m.joints), c.layout)
+    assert np.abs(_errors(result.frames, c.sidecar["events"])).max() <= 2
+    assert result.problems == []
+
+
+@needs_samples
+def test_incomplete_and_reversed_motions_are_flagged(captures):
+    c = captures[1]
+    truth = c.sidecar["events"]
+    m = c.motion
+    cut = truth["foot2_off"] + 3
+    short = Motion(m.positions[:cut], m.fps, m.joints)
+    r = detect_events(short, c.layout)
+    assert r.frames["foot2_land"] is None
+    assert any("E8" in p and "missing" in p for p in r.problems)
+    assert r.frames["foot1_land"] == pytest.approx(truth["foot1_land"], abs=2)
+    back = Motion(m.positions[::-1].copy(), m.fps, m.joints)  # egress: gets out of the car
+    r = detect_events(back, c.layout)
+    assert r.problems
+    print("reversed:", r.problems)
+
+
+def test_cmu_run_is_flagged_but_does_not_fail(shared_dir):
+    c = load_capture(shared_dir / "data" / "cmu" / "127_29.bvh")
+    r = c.events
+    assert r.frames["foot1_land"] is None and r.frames["foot2_land"] is None
+    assert any("E3" in p for p in r.problems) and any("E8" in p for p in r.problems)
+    assert not r.ok
+
+
+def test_degenerate_inputs():
+    layout = PRESETS["car1_small_wagon"]
+    still = Motion(np.zeros((2, 20, 3)), 60.0)
+    r = detect_events(still, layout)
+    assert not r.ok and all(v is None for v in r.frames.values())
+    partial = Motion(np.zeros((10, 2, 3)), 60.0, joints=("pelvis", "head"))
+    assert "no ankle_l" in detect_events(partial, layout).problems[0]
+
+
+def test_check_events_rules():
+    good = {"foot1_off": 10, "ankle1_cross": 20, "foot1_land": 30, "hip1_cross": 35, "hip2_cross": 40,
+            "foot2_off": 50, "ankle2_cross": 60, "foot2_land": 70}
+    assert check_events(good, 100) == []
+    bad = dict(good, foot1_land=5)
+    problems = check_events(bad, 100)
+    assert any("lands before it leaves" in p for p in problems)
+    assert any("before its ankle crosses" in p for p in problems)
+    assert check_events(dict(good, foot2_off=None), 100) == [f"{label('foot2_off')}: missing"]
+    assert "outside the motion" in check_events(dict(good, foot2_land=100), 100)[0]
+    early = check_events(dict(good, foot2_off=5), 100)
+    assert any("second foot leaves the ground before" in p for p in early)
+    assert label("hip1_cross") == "E4 first hip crosses door"
