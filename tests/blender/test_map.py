@@ -1,0 +1,374 @@
+"""The motion map in real Blender: training (synchronous in background mode, and the worker-thread
+job the interactive operator runs), storage in the .blend, staleness, the map point, group centres,
+the preview image, and the previous map kept on failure or cancel."""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+from ingress_addon.blender import map_model, ops_map, ops_train
+from ingress_addon.core import map_raster
+from ingress_addon.core.motion_map import Cancelled, MapInputError
+
+pytestmark = pytest.mark.usefixtures("addon")
+
+CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
+STEMS = [
+    "car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0",
+    "car3_sports_A_head_first_M95_t1", "car4_sedan_A_head_first_F50_t1",
+    "car1_small_wagon_B_hips_first_F50_t0", "car4_sedan_B_hips_first_M05_t0",
+    "car2_wagon_B_hips_first_M95_t1", "car3_sports_B_hips_first_F05_t1",
+]
+
+
+@pytest.fixture
+def library(addon):
+    """The library module, registered (by the add-on, or here until it is in MODULE_NAMES)."""
+    from ingress_addon.blender import library as lib
+
+    manual = not hasattr(bpy.types.Action, "ingress")
+    if manual:
+        for cls in lib.CLASSES:
+            bpy.utils.register_class(cls)
+        lib.register_extra()
+    yield lib
+    if manual:
+        bpy.ops.wm.read_homefile(app_template="")
+        lib.unregister_extra()
+        for cls in reversed(lib.CLASSES):
+            bpy.utils.unregister_class(cls)
+
+
+@pytest.fixture
+def motions(library):
+    files = [str(CLIPS / f"{s}.bvh") for s in STEMS]
+    missing = [f for f in files if not os.path.isfile(f)]
+    if missing:
+        pytest.skip(f"sample clips missing: {missing}")
+    return library.import_motions(bpy.context.scene, files)
+
+
+@pytest.fixture
+def trained(motions):
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    return map_model.load_map(bpy.context.scene)
+
+
+def settings():
+    return bpy.context.scene.ingress.map
+
+
+def test_train_synchronously_in_background(motions):
+    scene = bpy.context.scene
+    assert bpy.app.background and not map_model.has_map(scene)
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    mmap = map_model.load_map(scene)
+    assert sorted(mmap.ids) == sorted(STEMS)
+    assert mmap.labels[mmap.ids.index(STEMS[0])] == "A_head_first"
+    assert mmap.layouts[mmap.ids.index(STEMS[1])] == "car2_wagon"
+    assert mmap.loo_strategy_accuracy() == 1.0
+    assert map_model.stale_reasons(scene) == []
+    assert "Map trained on 8 motions" in settings().last_message
+    xmin, xmax, ymin, ymax = mmap.bounds()
+    x, y = map_model.get_point(scene)
+    assert xmin <= x <= xmax and ymin <= y <= ymax
+
+
+def test_invoke_trains_synchronously_in_background(motions):
+    assert bpy.ops.ingress.train_map("INVOKE_DEFAULT") == {"FINISHED"}
+    assert map_model.load_map(bpy.context.scene).n == 8
+    assert ops_train.current_job() is None
+
+
+def test_model_survives_save_and_reload(trained, tmp_path):
+    scene = bpy.context.scene
+    bpy.ops.ingress.pick_map_point(point=(0.125, -0.25))
+    text = settings().model_json
+    path = str(tmp_path / "map.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_homefile(app_template="")
+    assert not map_model.has_map(bpy.context.scene)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    scene = bpy.context.scene
+    assert settings().model_json == text
+    again = map_model.load_map(scene)
+    np.testing.assert_array_equal(again.latent, trained.latent)
+    np.testing.assert_array_equal(again.weights((0.1, 0.2)), trained.weights((0.1, 0.2)))
+    assert map_model.get_point(scene) == pytest.approx((0.125, -0.25))
+    assert map_model.stale_reasons(scene) == []
+
+
+def test_stale_after_event_change_and_fresh_after_retraining(trained, motions, library):
+    scene = bpy.context.scene
+    action = motions[2]
+    frame = library.event_frames(action)["ankle1_cross"]
+    library.set_event(action, "ankle1_cross", frame + 2)
+    reasons = map_model.stale_reasons(scene)
+    assert reasons == [f"events changed on 1 motion(s): {action.name}"]
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    assert map_model.stale_reasons(scene) == []
+
+
+def test_stale_after_motion_removed_or_added(trained, motions, library):
+    scene = bpy.context.scene
+    name = motions[0].name
+    library.remove_motion(motions[0], scene)
+    assert any(name in r and "gone" in r for r in map_model.stale_reasons(scene))
+    library.import_motions(scene, [str(CLIPS / f"{STEMS[0]}.bvh")])
+    assert map_model.stale_reasons(scene) == []  # same motion, same events: up to date again
+    library.import_motions(scene, [str(CLIPS / "car1_small_wagon_A_head_first_M05_t1.bvh")])
+    assert any("not in the map" in r for r in map_model.stale_reasons(scene))
+
+
+def test_flagged_motion_left_out_with_warning(motions, library):
+    library.set_event(motions[5], "foot2_land", None)
+    assert motions[5].ingress.problems
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    mmap = map_model.load_map(bpy.context.scene)
+    assert mmap.n == 7 and motions[5].name not in mmap.ids and motions[5].name in mmap.excluded
+    assert map_model.stale_reasons(bpy.context.scene) == []
+
+
+def test_failure_keeps_previous_map(trained, motions, library):
+    scene = bpy.context.scene
+    before = (settings().model_json, settings().model_token)
+    for action in motions[2:]:
+        library.set_event(action, "hip1_cross", None)
+    with pytest.raises(RuntimeError, match="need at least 3 usable motions"):
+        bpy.ops.ingress.train_map()
+    assert (settings().model_json, settings().model_token) == before
+    assert map_model.load_map(scene) is not None
+    with pytest.raises(MapInputError):
+        ops_train.train_scene(scene)
+    assert (settings().model_json, settings().model_token) == before
+
+
+def test_cancel_keeps_previous_map(trained):
+    """Esc sets the job's cancel event; the optimiser callback the worker uses then stops the fit."""
+    scene = bpy.context.scene
+    before = (settings().model_json, settings().model_token)
+    job = ops_train.TrainJob(scene, max_iters=500)
+    seen = []
+    real = job.callback
+
+    def cancel_on_third(iteration, nll):
+        seen.append(iteration)
+        if iteration == 3:
+            job.cancel()  # what the modal's Esc handler does
+        return real(iteration, nll)
+
+    job.callback = cancel_on_third
+    job.run()
+    assert job.poll() and job.outcome == "cancelled" and seen == [1, 2, 3] and job.iteration == 3
+    level, msg = job.finish()
+    assert level == "WARNING" and "previous map is unchanged" in msg
+    assert (settings().model_json, settings().model_token) == before
+    # and cancelled in a real worker thread, as the interactive operator runs it
+    job = ops_train.TrainJob(scene)
+    job.cancel()
+    job.start()
+    job.thread.join(30)
+    assert job.poll() and job.outcome == "cancelled"
+    job.finish()
+    assert (settings().model_json, settings().model_token) == before
+
+
+def test_worker_thread_trains_and_reports_progress(motions):
+    scene = bpy.context.scene
+    job = ops_train.TrainJob(scene)
+    job.start()
+    job.thread.join(60)
+    assert job.poll() and job.outcome == "done"
+    assert job.iteration == job.result.info["iterations"] and job.nll is not None
+    assert "iteration" in job.status_text()
+    level, msg = job.finish()
+    assert level == "INFO" and map_model.load_map(scene).n == 8
+
+
+def test_cancel_via_core_callback_raises(motions):
+    job = ops_train.TrainJob(bpy.context.scene)
+    job.cancel()
+    with pytest.raises(Cancelled):
+        ops_train.train_map(job.training_set, callback=job.callback)
+
+
+def test_point_property_and_listeners(trained):
+    scene = bpy.context.scene
+    seen = []
+
+    def listener(sc, point):
+        seen.append((sc.name, point))
+
+    map_model.add_point_listener(listener)
+    try:
+        settings().point = (0.5, -0.75)  # typed coordinates
+        assert bpy.ops.ingress.pick_map_point(point=(-1.0, 0.25)) == {"FINISHED"}
+        assert bpy.ops.ingress.pick_map_point() == {"FINISHED"}  # no point given: unchanged
+        assert bpy.ops.ingress.pick_map_point("INVOKE_DEFAULT") == {"FINISHED"}  # no window: unchanged
+    finally:
+        map_model.remove_point_listener(listener)
+    assert seen == [(scene.name, (0.5, -0.75)), (scene.name, (-1.0, 0.25))]
+    assert map_model.get_point(scene) == (-1.0, 0.25)
+
+
+def test_group_centres(trained):
+    scene = bpy.context.scene
+    for label in ("A_head_first", "B_hips_first"):
+        assert bpy.ops.ingress.goto_group_centre(group=label) == {"FINISHED"}
+        rows = [i for i, lab in enumerate(trained.labels) if lab == label]
+        expect = trained.latent[rows].mean(axis=0)
+        assert map_model.get_point(scene) == pytest.approx(tuple(expect), abs=1e-6)
+    assert bpy.ops.ingress.goto_group_centre(group="car3_sports", by="layout") == {"FINISHED"}
+    before = map_model.get_point(scene)
+    with pytest.raises(RuntimeError, match="No group 'C_knees_first'"):
+        bpy.ops.ingress.goto_group_centre(group="C_knees_first")
+    assert map_model.get_point(scene) == before
+
+
+def test_group_centres_apart_and_certain(trained):
+    a = np.array(trained.group_centres()["A_head_first"])
+    b = np.array(trained.group_centres()["B_hips_first"])
+    assert np.linalg.norm(a - b) > 0.5
+    assert trained.certainty(a) > 0.5 and trained.certainty(b) > 0.5
+
+
+def test_preview_image(trained):
+    scene = bpy.context.scene
+    image = map_model.render_preview(scene)
+    assert image.rgba.shape == (map_model.PREVIEW_SIZE, map_model.PREVIEW_SIZE, 4)
+    pcoll = map_model._preview["pcoll"]
+    key = map_model._preview["key"]
+    prev = pcoll[key]
+    assert tuple(prev.image_size) == (map_model.PREVIEW_SIZE, map_model.PREVIEW_SIZE)
+    px = np.empty(map_model.PREVIEW_SIZE ** 2 * 4, dtype=np.float32)
+    prev.image_pixels_float.foreach_get(px)
+    np.testing.assert_allclose(px, image.rgba.ravel(), atol=1.0 / 255 + 1e-6)  # stored as 8 bit
+    assert map_model.render_preview(scene) is image  # nothing changed: not rendered again
+    settings().colour_by = "layout"
+    by_layout = map_model.render_preview(scene)
+    assert by_layout is not image and set(by_layout.colours) == {"car1_small_wagon", "car2_wagon",
+                                                                  "car3_sports", "car4_sedan"}
+    assert map_model._preview["key"] != key and key not in pcoll  # a fresh preview, the old one freed
+    map_model.swatch_icon_id((1.0, 0.0, 0.0))
+    assert "swatch_ff0000" in pcoll
+
+
+def test_pick_geometry():
+    frame = map_raster.MapFrame((-2.0, 2.0, -1.0, 3.0), 200, 200)
+    rect = ops_map.map_rect(1000, 800, 1.0)
+    x0, y0, side = rect
+    assert side == ops_map.MAP_PIXELS and x0 > 0 and y0 > 0
+    point, inside = ops_map.region_to_point(rect, frame, x0 + side / 2, y0 + side / 4)
+    assert inside and point == pytest.approx((0.0, 0.0))
+    assert ops_map.point_to_region(rect, frame, point) == pytest.approx((x0 + side / 2, y0 + side / 4))
+    point, inside = ops_map.region_to_point(rect, frame, x0 - 50, y0 + side + 50)
+    assert not inside and point == pytest.approx((-2.0, 3.0))  # clamped to the map's corner
+    assert ops_map.map_rect(200, 150, 2.0)[2] == pytest.approx(90.0)  # small region: 60 % of it
+
+
+def test_panels_and_operators_registered():
+    for name in ("INGRESS_PT_train", "INGRESS_PT_map", "INGRESS_OT_train_map", "INGRESS_OT_pick_map_point",
+                 "INGRESS_OT_goto_group_centre", "INGRESS_OT_cancel_training"):
+        assert hasattr(bpy.types, name), name
+    assert isinstance(bpy.context.scene.ingress.map, map_model.INGRESS_PG_map)
+    assert bpy.types.INGRESS_PT_map.bl_parent_id == "INGRESS_PT_main"
+    assert bpy.types.INGRESS_PT_train.bl_parent_id == "INGRESS_PT_main"
+
+
+def test_stored_model_is_plain_json(trained):
+    data = json.loads(settings().model_json)
+    assert data["format"] == "ingress_addon.motion_map" and len(data["ids"]) == 8
+    assert all(isinstance(s, str) and ":" in s for s in data["stamps"])
+
+
+def test_no_map_yet():
+    scene = bpy.context.scene
+    assert map_model.load_map(scene) is None and map_model.render_preview(scene) is None
+    assert map_model.stale_reasons(scene) == []
+    with pytest.raises(RuntimeError):
+        bpy.ops.ingress.goto_group_centre(group="A_head_first")  # poll fails without a map
+
+
+def test_clips_exist():
+    assert len(glob.glob(str(CLIPS / "*.bvh"))) >= 40
+
+
+class RecordingLayout:
+    """Stands in for a UILayout (none exists in background mode) and checks every call against the
+    real UILayout RNA: the function must exist and every keyword must be one of its parameters."""
+
+    def __init__(self, calls: list) -> None:
+        self.calls = calls
+
+    def __setattr__(self, name, value):
+        if name != "calls":
+            assert name in bpy.types.UILayout.bl_rna.properties, f"UILayout has no property {name!r}"
+        object.__setattr__(self, name, value)
+
+    def __getattr__(self, name):
+        functions = bpy.types.UILayout.bl_rna.functions
+        assert name in functions, f"UILayout has no function {name!r}"
+        params = {p.identifier for p in functions[name].parameters}
+
+        def call(*args, **kwargs):
+            unknown = set(kwargs) - params
+            assert not unknown, f"UILayout.{name}() has no parameter(s) {unknown}"
+            self.calls.append((name, args, kwargs))
+            if name in ("row", "column", "box", "split", "column_flow", "grid_flow"):
+                return RecordingLayout(self.calls)
+            if name == "operator":
+                return OperatorProps(args[0] if args else kwargs["operator"])
+            return None
+
+        return call
+
+
+class OperatorProps:
+    def __init__(self, idname: str) -> None:
+        module, name = idname.split(".")
+        object.__setattr__(self, "_rna", getattr(getattr(bpy.ops, module), name).get_rna_type())
+
+    def __setattr__(self, name, value):
+        assert name in self._rna.properties, f"operator has no property {name!r}"
+
+
+def draw_panel(panel_cls) -> list:
+    calls: list = []
+    panel = type("P", (), {"layout": RecordingLayout(calls)})()
+    panel_cls.draw(panel, bpy.context)
+    return calls
+
+
+def test_panels_draw_with_real_ui_api(motions):
+    from ingress_addon.blender import ui_map
+
+    calls = draw_panel(ui_map.INGRESS_PT_map)
+    assert any("No map yet" in str(c[2].get("text")) for c in calls)
+    calls = draw_panel(ui_map.INGRESS_PT_train)
+    assert ("operator", ("ingress.train_map",)) in [(c[0], c[1]) for c in calls]
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    texts = [str(c[2].get("text")) for c in draw_panel(ui_map.INGRESS_PT_train)]
+    assert "Map up to date" in texts and any("strategy accuracy 100%" in t for t in texts)
+    calls = draw_panel(ui_map.INGRESS_PT_map)
+    texts = [str(c[2].get("text")) for c in calls]
+    assert "A_head_first  (4)" in texts and "B_hips_first  (4)" in texts
+    assert any(t.startswith("Certainty") or t.startswith("Far from the data") for t in texts)
+    centre_buttons = [c[2].get("text") for c in calls
+                      if c[0] == "operator" and c[1] == ("ingress.goto_group_centre",)]
+    assert centre_buttons == ["A_head_first", "B_hips_first"]
+    # a running job shows its progress instead of the button
+    job = ops_train.TrainJob(bpy.context.scene)
+    ops_train._state["job"] = job
+    try:
+        calls = draw_panel(ui_map.INGRESS_PT_train)
+    finally:
+        ops_train._state["job"] = None
+    assert any(c[0] == "progress" for c in calls)
+    assert ("operator", ("ingress.cancel_training",)) in [(c[0], c[1]) for c in calls]
