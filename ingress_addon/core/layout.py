@@ -83,6 +83,9 @@ class Layout:
         return validate(self)
 
 
+MAX_LENGTH = 10.0
+"""No length of a car door layout reaches 10 m: a bigger value is a unit mistake (mm for m) or junk."""
+
 LENGTH_FIELDS = tuple(f.name for f in fields(Layout) if f.type in ("float", float))
 
 
@@ -94,6 +97,9 @@ def validate(layout: Layout) -> Layout:
             raise LayoutError(f"layout '{layout.name}': {name} must be a number, got {value!r}")
         if not math.isfinite(value):
             raise LayoutError(f"layout '{layout.name}': {name} is {value!r}, not a finite number")
+        if abs(value) > MAX_LENGTH:
+            raise LayoutError(f"layout '{layout.name}': {name} = {value:g} is more than {MAX_LENGTH:g} m "
+                              f"(lengths are in metres, not millimetres)")
     positive = ("d", "sill_height", "sill_width", "door_width", "seat_base_height", "floor_height",
                 "seat_inboard")
     for name in positive:

@@ -66,9 +66,13 @@ def build_parts(layout: Layout) -> list[Part]:
     parts = [
         _box("ground", (-GROUND_SIZE / 2, -GROUND_SIZE / 2, -0.01), (GROUND_SIZE / 2, GROUND_SIZE / 2, 0.0)),
         _box("roof_rail", (-half_w - t, -t / 2, roof_z), (half_w + t, t / 2, roof_z + t)),
-        _box("pillar_front" if fwd > 0 else "pillar_rear", (half_w, -t / 2, sill_z), (half_w + t, t / 2, roof_z)),
-        _box("pillar_rear" if fwd > 0 else "pillar_front", (-half_w - t, -t / 2, sill_z), (-half_w, t / 2, roof_z)),
-        _box("sill", (-half_w - t, 0.0, min(SILL_BOTTOM, sill_z / 2)), (half_w + t, layout.sill_width, sill_z)),
+        # the pillar on +X is the front one when the car faces +X (door on the right)
+        _box("pillar_front" if fwd > 0 else "pillar_rear",
+             (half_w, -t / 2, sill_z), (half_w + t, t / 2, roof_z)),
+        _box("pillar_rear" if fwd > 0 else "pillar_front",
+             (-half_w - t, -t / 2, sill_z), (-half_w, t / 2, roof_z)),
+        _box("sill", (-half_w - t, 0.0, min(SILL_BOTTOM, sill_z / 2)),
+             (half_w + t, layout.sill_width, sill_z)),
         _box("car_floor", (-FLOOR_LENGTH / 2, floor_y0, layout.floor_height - 0.02),
              (FLOOR_LENGTH / 2, floor_y0 + FLOOR_DEPTH, layout.floor_height)),
         _box("seat_cushion", (seat_x - cushion_l / 2, seat_y - cushion_w / 2, seat_z - cushion_t),

@@ -63,6 +63,8 @@ def test_unknown_preset_lists_known():
         ({"s": 1.0}, "roof rail .* above the seat"),
         ({"d": math.nan}, "d is nan, not a finite number"),
         ({"s": math.inf}, "s is inf, not a finite number"),
+        ({"d": 927.0}, "d = 927 is more than 10 m .lengths are in metres, not millimetres"),
+        ({"seat_fore_aft": -11.0}, "seat_fore_aft = -11 is more than 10 m"),
         ({"door_side": "up"}, "door_side must be 'left' or 'right'"),
         ({"floor_height": 0.6}, "car floor|seat"),
     ],
