@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# THE main job (README):  bash tools/demo.sh [demo options, e.g. --out DIR]
+#
+# Sets up the one environment it needs (.venvs/bpy-4.5: Blender 4.5 as a Python module, numpy 1.26.4,
+# scipy) and runs `python -m ingress_addon demo --out out/demo`: for now it builds and validates the
+# extension zips (out/demo/extension/) and writes one .blend per layout preset with the car mock-up.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+VENVS="${INGRESS_VENVS:-$ROOT/.venvs}"
+bash tools/envs.sh bpy-4.5
+exec "$VENVS/bpy-4.5/bin/python" -m ingress_addon demo --out out/demo "$@"
