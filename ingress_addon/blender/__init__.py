@@ -12,6 +12,7 @@ MODULE_NAMES: tuple[str, ...] = (
     "props",
     "ops_mockup",
     "ui",
+    "library", "ops_import", "ui_library",
     "map_model", "ops_train", "ops_map", "ui_map",
 )
 
