@@ -34,6 +34,7 @@ _ap.add_argument("--runs", type=int, default=5, help="repeat runs on oil_100 (de
 _ap.add_argument("--cap", type=int, default=5000, help="iteration cap on oil_100 (default 5000)")
 _ap.add_argument("--cap-1000", type=int, default=1000, help="iteration cap on the 1000 points")
 _ap.add_argument("--skip-1000", action="store_true", help="skip the (slow) 1000-point runs")
+_ap.add_argument("--study", action="store_true", help="also run the settings study (~10 min)")
 _ap.add_argument("--threads", type=int, default=1, help="BLAS threads if not set in the env")
 _ap.add_argument("--out", default=None, help="results file (default benchmarks/results/gplvm.md)")
 ARGS = _ap.parse_args()
@@ -233,6 +234,13 @@ def main() -> None:
     )
     if not GPy:
         out(f"- GPy not importable ({GPY_ERROR}): only our numbers")
+    out(
+        "- notes: GPy 1.13.2 needs scipy<=1.12, so this runs in its own venv "
+        "(benchmarks/requirements.txt); the add-on's own venv has scipy 1.13.1. GPy's "
+        "optimize(max_iters=cap) caps function evaluations too (ours: iterations). Times are "
+        "wall-clock on a machine shared with other jobs: per-run ratios vary, medians are the "
+        "figures to quote. Same problem for both: see the docstring of benchmarks/bench_gplvm.py."
+    )
     out()
 
     # ------------------------------------------------------------------ oil_100
@@ -368,6 +376,36 @@ def main() -> None:
             e_med, e_max, s_max, s_sum = st[smoothing]
             out(f"| {name} | {label} | {e_med:.2e} | {e_max:.2e} | {s_max:.3g} | {s_sum:.3g} |")
     out()
+
+    if ARGS.study:
+        out("## Settings study (how the fixed global settings were chosen)")
+        out()
+        out("Latent 1-NN LOO errors and final log posterior (not comparable across priors) for")
+        out("the prior precision p, the PCA init scale (first component std 1 = one lengthscale,")
+        out("or the prior's std 1/sqrt(p)), and a free lengthscale.  oil_100: cap 5000;")
+        out(f"1000 points: cap {ARGS.cap_1000}.  The default is p = 0.01, init std 1, l fixed.")
+        out()
+        out("| p | init std | lengthscale | oil_100 LOO | oil_100 it | 1000 LOO | 1000 it |")
+        out("|---|---|---|---|---|---|---|")
+        x100, x1k = pca(y100, 2), pca(y1k, 2)
+        x100, x1k = x100 / x100[:, 0].std(), x1k / x1k[:, 0].std()
+        combos = [(p, s, False) for p in (1.0, 0.1, 0.01) for s in ("1", "1/sqrt(p)")]
+        combos.append((1.0, "1", True))
+        for p, s, free in combos:
+            f = 1.0 if s == "1" else 1.0 / np.sqrt(p)
+            cells = [f"{p:g}", s, "free" if free else "fixed 1"]
+            sets = ((y100, x100, lab100, ARGS.cap), (y1k, x1k, lab1k, ARGS.cap_1000))
+            for y, x0, lab, cap in sets:
+                if ARGS.skip_1000 and y is y1k:
+                    cells += ["-", "-"]
+                    continue
+                m = GPLVM.fit(
+                    y, init_latent=f * x0, prior_precision=p, max_iters=cap, fit_lengthscale=free
+                )
+                conv = "" if m.info["converged"] else " (cap)"
+                cells += [str(loo_nn_errors(m.latent, lab)), f"{m.info['iterations']}{conv}"]
+            out("| " + " | ".join(cells) + " |")
+        out()
 
     path = Path(ARGS.out) if ARGS.out else ROOT / "benchmarks" / "results" / "gplvm.md"
     path.parent.mkdir(parents=True, exist_ok=True)

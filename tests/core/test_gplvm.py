@@ -5,10 +5,10 @@ when it is missing).  The full GPLVM on the 1000-point set takes minutes, not se
 not here: benchmarks/bench_gplvm.py runs it and records its 1-NN errors in
 benchmarks/results/gplvm.md.  Measured here (oil_100, default settings): relative error of a
 training row reproduced by the smoothing weights at its own latent point ~0.1 (the fitted
-noise, 0.096 vs sqrt(w D)/|y| = 0.114), by the interpolating weights ~0.02: the crowded map's
+noise, 0.081 vs sqrt(w D)/|y| = 0.105), by the interpolating weights ~0.01: the crowded map's
 noise-free K is numerically singular, so the eigenvalue floor cannot be exact there.  On a small
 map (10 motions x 144 features, the synthesis case) the interpolating weights reproduce each row
-to ~1e-12 (asserted < 1e-6) and smoothing to ~5e-3 (the fitted noise).
+to ~5e-13 (asserted < 1e-6) and smoothing to ~5e-3 (the fitted noise).
 """
 
 from __future__ import annotations
@@ -228,13 +228,13 @@ def test_weights_on_a_crowded_map(oil100, oil100_model) -> None:
     smooth = _row_errors(m, y, smoothing=True)
     norm = np.linalg.norm(y - y.mean(0), axis=1)
     noise_rel = np.sqrt(m.white_variance * y.shape[1]) / np.median(norm)
-    assert 0.3 * noise_rel < np.median(smooth) < 3.0 * noise_rel  # measured 0.096 vs 0.114
-    assert np.median(interp) < 0.5 * np.median(smooth)  # measured ~0.02
+    assert 0.3 * noise_rel < np.median(smooth) < 3.0 * noise_rel  # measured 0.081 vs 0.105
+    assert np.median(interp) < 0.5 * np.median(smooth)  # measured ~0.011
     d = np.linalg.norm(m.latent[:, None] - m.latent[None], axis=-1)
     np.fill_diagonal(d, np.inf)
     mid = 0.5 * (m.latent + m.latent[d.argmin(1)])
-    assert np.abs(m.weights(mid, smoothing=True)).max() < 2.0  # measured ~1.5
-    assert np.abs(m.weights(mid, smoothing=False)).max() > 5.0  # measured ~190: ill-conditioned
+    assert np.abs(m.weights(mid, smoothing=True)).max() < 2.0  # measured ~1.4
+    assert np.abs(m.weights(mid, smoothing=False)).max() > 5.0  # measured ~64: ill-conditioned
 
 
 def test_predict_at_training_points(oil100, oil100_model) -> None:
