@@ -143,23 +143,23 @@ SUBJECTS: dict[str, Subject] = {
     s.id: s
     for s in (
         Subject("F05", 1.52, "female", 5, Style(
-            tempo=1.15, stance_width=0.17, toe_out=10.0, facing_a=136.0, facing_b=222.0,
+            tempo=1.15, stance_width=0.17, toe_out=10.0, facing_a=136.0, facing_b=240.0,
             trunk_lean=34.0, trunk_lean_b=42.0, neck_flex=14.0, neck_share=0.75, knee_lift=0.04,
             head_margin=0.045, foot_forward=0.50, lead_foot_b="r")),
         Subject("F50", 1.62, "female", 50, Style(
-            tempo=1.0, stance_width=0.19, toe_out=7.0, facing_a=144.0, facing_b=230.0,
+            tempo=1.0, stance_width=0.19, toe_out=7.0, facing_a=144.0, facing_b=248.0,
             trunk_lean=38.0, trunk_lean_b=46.0, neck_flex=10.0, neck_share=0.65, knee_lift=0.06,
             head_margin=0.030, foot_forward=0.55, lead_foot_b="l")),
         Subject("M05", 1.64, "male", 5, Style(
-            tempo=0.88, stance_width=0.22, toe_out=12.0, facing_a=128.0, facing_b=218.0,
+            tempo=0.88, stance_width=0.22, toe_out=12.0, facing_a=128.0, facing_b=236.0,
             trunk_lean=36.0, trunk_lean_b=44.0, neck_flex=8.0, neck_share=0.6, knee_lift=0.035,
             head_margin=0.025, foot_forward=0.52, lead_foot_b="r", stance_distance=0.03)),
         Subject("M50", 1.75, "male", 50, Style(
-            tempo=0.95, stance_width=0.21, toe_out=9.0, facing_a=136.0, facing_b=226.0,
+            tempo=0.95, stance_width=0.21, toe_out=9.0, facing_a=136.0, facing_b=244.0,
             trunk_lean=42.0, trunk_lean_b=48.0, neck_flex=12.0, neck_share=0.7, knee_lift=0.07,
             head_margin=0.040, foot_forward=0.56, lead_foot_b="r", stance_distance=0.02)),
         Subject("M95", 1.86, "male", 95, Style(
-            tempo=1.08, stance_width=0.24, toe_out=11.0, facing_a=144.0, facing_b=224.0,
+            tempo=1.08, stance_width=0.24, toe_out=11.0, facing_a=144.0, facing_b=242.0,
             trunk_lean=46.0, trunk_lean_b=52.0, neck_flex=15.0, neck_share=0.6, knee_lift=0.05,
             head_margin=0.035, foot_forward=0.55, lead_foot_b="l", stance_distance=0.04)),
     )

@@ -31,13 +31,14 @@ LINK_TOL = 1e-4
 CLEARANCE_MIN = 0.005
 PENETRATION_MAX = 0.005
 SLIDE_MAX = 0.010
-ACCEL_MAX = 40.0
-"""m/s^2: a swinging foot in gait peaks around 20-50 m/s^2 at toe-off and heel strike (Winter 2009)."""
+ACCEL_MAX = 60.0
+"""m/s^2 for any joint: in normal walking the toe and heel reach about 50-60 m/s^2 around toe-off and heel
+strike (Winter 2009, ch. 2 data); ingress is slower than gait, so this bounds jumps, not normal swing."""
 
 JOINT_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     # normal active ranges of motion, degrees (AAOS / Kapandji style values, rounded outward a little)
     "knee": {"flexion": (-1.0, 150.0)},
-    "hip": {"flexion": (-20.0, 125.0), "abduction": (-30.0, 45.0), "rotation": (-45.0, 45.0)},
+    "hip": {"flexion": (-20.0, 130.0), "abduction": (-30.0, 45.0), "rotation": (-50.0, 50.0)},
     "ankle": {"plantarflexion": (-30.0, 50.0), "inversion": (-35.0, 35.0), "twist": (-40.0, 40.0)},
     "spine": {"flexion": (-30.0, 60.0), "lateral": (-30.0, 30.0), "twist": (-30.0, 30.0)},
     "chest": {"flexion": (-25.0, 45.0), "lateral": (-30.0, 30.0), "twist": (-35.0, 35.0)},
@@ -207,10 +208,14 @@ def joint_angles(local: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray
     down = np.array([0.0, 0.0, -1.0])
     out: dict[str, dict[str, np.ndarray]] = {}
     for s, sg in (("l", 1.0), ("r", -1.0)):
-        d, tw = _swing_twist(local[f"hip_{s}"], down)
-        out[f"hip_{s}"] = {"flexion": np.degrees(np.arctan2(-d[:, 1], -d[:, 2])),
-                           "abduction": np.degrees(np.arcsin(np.clip(sg * d[:, 0], -1, 1))),
-                           "rotation": np.degrees(tw)}
+        # hip: R = Rx(-flexion) Ry(-/+abduction) Rz(rotation) (flexion about the pelvis's lateral axis,
+        # then ab/adduction about the floating axis, then axial rotation, as in the ISB convention)
+        r = local[f"hip_{s}"]
+        bb = np.arcsin(np.clip(r[:, 0, 2], -1, 1))
+        aa = np.arctan2(-r[:, 1, 2], r[:, 2, 2])
+        cc = np.arctan2(-r[:, 0, 1], r[:, 0, 0])
+        out[f"hip_{s}"] = {"flexion": -np.degrees(aa), "abduction": -sg * np.degrees(bb),
+                           "rotation": sg * np.degrees(cc)}
         d = local[f"knee_{s}"] @ down
         out[f"knee_{s}"] = {"flexion": np.degrees(np.arctan2(d[:, 1], -d[:, 2]))}
         a, b, g = _zyx(local[f"ankle_{s}"])

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
+from scipy.spatial.transform import Rotation
 
 from ..layout import Layout, validate
 from ..skeleton import JOINTS, Motion
@@ -59,11 +60,19 @@ def _eval_track(keys: list[tuple[float, object]], t: np.ndarray) -> np.ndarray:
 def evaluate(plan: Plan, fps: float = FPS) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     n = int(round(plan.duration * fps)) + 1
     t = np.arange(n) / fps
-    return t, {name: _eval_track(keys, t) for name, keys in plan.keys.items()}
+    return t, {name: (np.asarray(keys(t), float) if callable(keys) else _eval_track(keys, t))
+               for name, keys in plan.keys.items()}
 
 
 def _canonical(layout: Layout) -> Layout:
     return replace(layout, door_side="left")
+
+
+def duck_window(t: np.ndarray, t0: float, t1: float, ramp: float) -> np.ndarray:
+    """1 between t0 and t1, smooth ramps of length `ramp` outside, 0 elsewhere."""
+    up = np.clip((t - (t0 - ramp)) / ramp, 0.0, 1.0)
+    down = np.clip(((t1 + ramp) - t) / ramp, 0.0, 1.0)
+    return (up * up * (3 - 2 * up)) * (down * down * (3 - 2 * down))
 
 
 def duck_bump(t: np.ndarray, centre: float, half_width: float) -> np.ndarray:
@@ -71,9 +80,15 @@ def duck_bump(t: np.ndarray, centre: float, half_width: float) -> np.ndarray:
     return np.cos(0.5 * np.pi * x) ** 2
 
 
+def planted_weight(t: np.ndarray, t_off: float, t_land: float, ramp: float = 0.22) -> np.ndarray:
+    """1 while a foot is planted, 0 in the middle of its swing, smooth in between."""
+    mid = 0.5 * (t_off + t_land)
+    return 1.0 - duck_window(t, min(t_off + ramp, mid), max(t_land - ramp, mid), ramp)
+
+
 def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck: np.ndarray,
-                extra_lean: np.ndarray, arm: dict, extra_drop: np.ndarray | None = None
-                ) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
+                extra_lean: np.ndarray, arm: dict, extra_drop: np.ndarray | None = None,
+                feet: dict | None = None) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     """Root position and world-frame local rotations of every joint for evaluated tracks."""
     rad = np.radians
     lean = tr["lean"] + extra_lean
@@ -82,11 +97,11 @@ def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck:
     twist = tr["twist"]
     bend = tr["bend"] if "bend" in tr else np.zeros_like(twist)
     yaw = tr["yaw"]
-    r_p = rot_z(rad(yaw + 90.0)) @ rot_x(rad(0.30 * lean + tilt))
+    r_p = rot_z(rad(yaw + 90.0)) @ rot_x(rad(0.22 * lean + tilt))
     local = {
         "pelvis": r_p,
-        "spine": rot_x(rad(0.45 * lean - 0.5 * tilt)) @ rot_y(rad(-0.5 * bend)) @ rot_z(rad(0.4 * twist)),
-        "chest": rot_x(rad(0.25 * lean - 0.2 * tilt)) @ rot_y(rad(-0.5 * bend)) @ rot_z(rad(0.6 * twist)),
+        "spine": rot_x(rad(0.48 * lean - 0.5 * tilt)) @ rot_y(rad(-0.5 * bend)) @ rot_z(rad(0.4 * twist)),
+        "chest": rot_x(rad(0.30 * lean - 0.2 * tilt)) @ rot_y(rad(-0.5 * bend)) @ rot_z(rad(0.6 * twist)),
         "neck": rot_x(rad(0.6 * neck)),
         "head": rot_x(rad(0.4 * neck)),
     }
@@ -103,12 +118,16 @@ def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck:
     up = np.array([0.0, 0.0, 1.0])
     diag = {}
     for s in ("l", "r"):
-        r_f = rot_z(rad(tr[f"yaw_{s}"] + 90.0)) @ rot_x(rad(tr[f"pitch_{s}"]))
+        r_f = rot_z(rad(tr[f"yaw_{s}"] + 90.0)) @ rot_x(rad(tr[f"pitch_{s}"] + feet["heel"][s]))
+        if feet["swing_delta"][s] is not None:
+            r_f = r_f @ Rotation.from_rotvec(feet["swing_delta"][s]).as_matrix()
+        pw = feet["planted"][s][:, None]
         toe_off = np.asarray(rig[f"toe_{s}"].offset)
         ankle_t = tr[f"toe_{s}"] - r_f @ toe_off
         hip = pelvis + r_p @ np.asarray(rig[f"hip_{s}"].offset)
         f_foot = np.stack([np.cos(rad(tr[f"yaw_{s}"])), np.sin(rad(tr[f"yaw_{s}"])), np.zeros(f)], axis=1)
-        pole = normalize(0.45 * f_foot + 0.55 * f_pel + tr[f"poleup_{s}"][:, None] * up)
+        pole = normalize(pw * (0.85 * f_foot + 0.15 * f_pel) + (1.0 - pw) * (0.1 * f_foot + 0.9 * f_pel)
+                         + tr[f"poleup_{s}"][:, None] * up)
         r_thigh, knee, reach = leg_ik(hip, ankle_t, pole, subj.thigh, subj.shank)
         local[f"hip_{s}"] = np.swapaxes(r_p, 1, 2) @ r_thigh
         local[f"knee_{s}"] = rot_x(knee)
@@ -117,6 +136,51 @@ def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck:
         local[f"toe_{s}"] = np.broadcast_to(np.eye(3), (f, 3, 3)).copy()
         diag[f"reach_{s}"] = reach
     return pelvis, local, diag
+
+
+DORSI_MAX = 20.0
+"""Planted feet: the heel rises (the foot pivots about the ball) rather than dorsiflex more than this."""
+SWING_ANKLE = 8.0
+"""Mid-swing the foot hangs from the shank at this plantarflexion (deg), relaxed."""
+
+
+def _smooth(x: np.ndarray, fps: float, sigma_s: float) -> np.ndarray:
+    n = max(1, int(round(3 * sigma_s * fps)))
+    k = np.exp(-0.5 * (np.arange(-n, n + 1) / (sigma_s * fps)) ** 2)
+    k /= k.sum()
+    pad = np.pad(x, n, mode="edge")
+    return np.convolve(pad, k, mode="valid")
+
+
+def solve_feet(t: np.ndarray, plan: Plan, pose: tuple, feet: dict, tr_yaw: dict, tr_pitch: dict) -> None:
+    """One refinement pass of the feet: heel rise where a planted foot would dorsiflex too much,
+    and in the swing the foot turns toward hanging relaxed from the shank."""
+    from .kinematics import matrix_to_euler  # noqa: F401  (kept local: only used here)
+
+    root, local, _ = pose
+    r_p = local["pelvis"]
+    for s in "lr":
+        r_thigh = r_p @ local[f"hip_{s}"]
+        r_shank = r_thigh @ local[f"knee_{s}"]
+        r_foot = r_shank @ local[f"ankle_{s}"]
+        rel = np.swapaxes(r_shank, 1, 2) @ r_foot
+        plantar = np.degrees(np.arctan2(rel[:, 2, 1], rel[:, 2, 2]))
+        pw = feet["planted"][s]
+        need = np.clip(-plantar - DORSI_MAX, 0.0, 40.0) * (pw > 0.999)
+        t_off, t_land = plan.info["swing"][s]
+        # the heel may rise before toe-off (ground) and be down again at the end (floor)
+        extra = _smooth(np.maximum.accumulate(need * (t < t_off)) * (t < t_off), FPS, 0.06)
+        extra_floor = need * (t >= t_land)
+        extra = np.maximum(extra, _smooth(extra_floor, FPS, 0.12))
+        # taper through the swing so the pitch stays continuous
+        taper = duck_window(t, -1.0, t_off, 0.15)
+        feet["heel"][s] = np.maximum(feet["heel"][s], extra * np.maximum(taper, (t >= t_land)))
+        # swing: turn the planned foot orientation toward R_shank Rx(SWING_ANKLE), weight 1 - planted
+        w = (1.0 - pw) ** 2
+        target = r_shank @ rot_x(np.radians(np.full(len(t), SWING_ANKLE)))
+        r_plan = rot_z(np.radians(tr_yaw[s] + 90.0)) @ rot_x(np.radians(tr_pitch[s] + feet["heel"][s]))
+        delta = Rotation.from_matrix(np.swapaxes(r_plan, 1, 2) @ target).as_rotvec()
+        feet["swing_delta"][s] = delta * w[:, None]
 
 
 def _positions(rig, root, local) -> np.ndarray:
@@ -166,10 +230,15 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
     neck_cap = 40.0 * st.neck_share
     margin = st.head_margin + 0.004 * rng.standard_normal()
     drop_cap = plan.info.get("duck_drop", 1.0) * 0.05 * subject.stature / 1.75
-    half = 0.6 * plan.info["tempo"]
+    half = 0.7 * plan.info["tempo"]
+    dw = plan.info.get("drop_window")
+    drop_ok = np.ones_like(t) if dw is None else duck_window(t, dw[0], dw[1], 0.25 * plan.info["tempo"])
 
     side_t = np.zeros_like(t)  # pillar avoidance: 0..1, turns the heading toward the car and shifts
     tr0 = {k: v.copy() for k, v in tr.items()}  # the pelvis rearward near the front pillar
+
+    feet = {"heel": {s: np.zeros_like(t) for s in "lr"}, "swing_delta": {"l": None, "r": None},
+            "planted": {s: planted_weight(t, *plan.info["swing"][s]) for s in "lr"}}
 
     def ducked(lam_t: np.ndarray, side: np.ndarray | None = None):
         a1 = np.minimum(lam_t, 1.0)
@@ -178,7 +247,7 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
         tr["yaw"] = tr0["yaw"] - 25.0 * side
         tr["pelvis"] = tr0["pelvis"] + np.outer(side, [0.06, 0.0, 0.0])
         return build_local(tr, subject, rig, neck_cap * a1, 4.0 * a1 + 10.0 * a2, arm,
-                           drop_cap * (0.5 * a1 + 1.0 * a2))
+                           drop_cap * (0.5 * a1 + 1.0 * a2) * drop_ok, feet)
 
     def pillar_worst(lam_t: np.ndarray, side: np.ndarray) -> tuple[float, int]:
         r_, l_, _ = ducked(lam_t, side)
@@ -203,10 +272,10 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
         if c >= margin:
             break
         bump = duck_bump(t, float(t[i]), half)
-        lo, hi = 0.0, 4.0
-        if worst(np.maximum(lam_t, 4.0 * bump))[0] < margin:
-            lam_t = np.maximum(lam_t, 4.0 * bump)
-            bumps.append((float(t[i]), 4.0))
+        lo, hi = 0.0, 5.0
+        if worst(np.maximum(lam_t, 5.0 * bump))[0] < margin:
+            lam_t = np.maximum(lam_t, 5.0 * bump)
+            bumps.append((float(t[i]), 5.0))
             continue
         for _ in range(14):
             mid = 0.5 * (lo + hi)
@@ -235,7 +304,7 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
             if c >= margin:
                 break
             bump = duck_bump(t, float(t[i]), half)
-            lo, hi = 0.0, 4.0
+            lo, hi = 0.0, 5.0
             for _ in range(14):
                 mid = 0.5 * (lo + hi)
                 if worst(np.maximum(lam_t, mid * bump))[0] >= margin:
@@ -244,6 +313,9 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
                     lo = mid
             lam_t = np.maximum(lam_t, hi * bump)
             bumps.append((float(t[i]), hi))
+    for _ in range(4):
+        solve_feet(t, plan, ducked(lam_t), feet, {s: tr[f"yaw_{s}"] for s in "lr"},
+                   {s: tr[f"pitch_{s}"] for s in "lr"})
     if strict and worst(lam_t)[0] < margin - 1e-4:
         raise RuntimeError(f"{layout.name}/{strategy}/{subject.id}/{trial}: cannot duck under the roof rail")
     lam = float(lam_t.max())

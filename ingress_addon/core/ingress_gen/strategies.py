@@ -142,34 +142,97 @@ def _seated_end(lay: Layout, subj: Subject, rng: np.random.Generator) -> dict:
     return {"p_end": p_end, "yaw_end": yaw_end, "ankle": ankles, "toe": toes, "foot_yaw": yaws}
 
 
+def minimum_jerk(tau: np.ndarray) -> np.ndarray:
+    """Minimum-jerk time law 10 t^3 - 15 t^4 + 6 t^5 on [0, 1] (zero velocity and acceleration at both ends)."""
+    x = np.clip(tau, 0.0, 1.0)
+    return x**3 * (10.0 - 15.0 * x + 6.0 * x**2)
+
+
+class SwingTrack:
+    """A foot's ball (toe joint) position, heading or pitch over the whole clip: planted, then one
+    swing along a smooth path through via points, timed by the minimum-jerk law, then planted."""
+
+    def __init__(self, t_off: float, t_land: float, knots: list[float], values: list, before=None, after=None):
+        from scipy.interpolate import PchipInterpolator
+
+        self.t_off, self.t_land = t_off, t_land
+        self.f = PchipInterpolator(np.asarray(knots), np.asarray(values, float), axis=0)
+        self.before, self.after = before, after
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        s = minimum_jerk((t - self.t_off) / (self.t_land - self.t_off))
+        out = self.f(s)
+        if self.before is not None:
+            pre = t < self.t_off
+            out[pre] = self.before(t[pre])
+        if self.after is not None:
+            post = t > self.t_land
+            out[post] = out[post] + self.after(t[post])
+        return out
+
+
 def _swing_keys(lay: Layout, subj: Subject, toe0: np.ndarray, yaw0: float, toe1: np.ndarray, yaw1: float,
                 t_hr: float, t_off: float, t_land: float, lift_pitch: float, clear: float,
-                rng: np.random.Generator) -> dict[str, list]:
-    """Toe, heading and pitch keys for one foot: planted, heel rise, swing over the sill, landing."""
-    dur = t_land - t_off
-    sill_top = lay.sill_height
-    z_over = sill_top + clear
-    # where the ball of the foot passes the sill's outer and inner edges
-    frac_pre = 0.30
-    frac_apex = 0.52
-    x_pre = toe0[0] + 0.35 * (toe1[0] - toe0[0])
-    x_apex = toe0[0] + 0.62 * (toe1[0] - toe0[0])
+                rng: np.random.Generator, pivot: tuple[float, float, float, float] | None = None) -> dict:
+    """One foot: planted (heel rising from t_hr), one swing over the sill, planted on the floor.
+
+    The ball of the foot follows a path through via points (lift, before the sill's outer edge, over
+    the sill, above the landing spot, landing spot) parameterised by chord length; the time law is
+    minimum jerk from t_off to t_land, so the foot leaves and lands with zero velocity and
+    acceleration and comes down vertically onto its landing spot.
+    """
+    z_over = lay.sill_height + clear
     lift = toe0 + np.array([0.0, 0.0, 0.02])
-    pre = np.array([x_pre, -0.04, z_over])
-    apex = np.array([x_apex, lay.sill_width + 0.11, z_over + 0.01])
+    pre = np.array([toe0[0] + 0.4 * (toe1[0] - toe0[0]), -0.04, z_over])
+    apex = np.array([toe0[0] + 0.72 * (toe1[0] - toe0[0]), lay.sill_width + 0.11, z_over + 0.01])
+    lim = 0.5 * lay.door_width - 0.12  # keep the foot clear of the pillars
+    pre[0] = np.clip(pre[0], -lim, lim)
+    apex[0] = np.clip(apex[0], -lim - 0.1, lim + 0.1)
     above = toe1 + np.array([0.0, 0.0, 0.035 + 0.005 * rng.standard_normal()])
-    t_lift = t_off + 0.15 * dur
-    t_pre = t_off + frac_pre * dur
-    t_apex = t_off + frac_apex * dur
-    t_above = t_off + 0.80 * dur
-    toe = [(0.0, toe0), (t_hr, toe0), (t_off, toe0), (t_lift, lift), (t_pre, pre), (t_apex, apex),
-           (t_above, above), (t_land, toe1)]
-    yaw = [(0.0, yaw0), (t_off, yaw0), (t_apex, 0.5 * (yaw0 + yaw1)), (t_above, yaw1), (t_land, yaw1)]
-    pitch = [(0.0, 0.0), (t_hr, 0.0), (t_off, lift_pitch), (t_pre, -6.0), (t_apex, -6.0),
-             (t_above, 0.0), (t_land, 0.0)]
+    pts = [toe0, lift, pre, apex, above, toe1]
+    seg = [float(np.linalg.norm(b - a)) for a, b in zip(pts[:-1], pts[1:])]
+    u = np.concatenate([[0.0], np.cumsum(seg)]) / sum(seg)
+    toe = SwingTrack(t_off, t_land, list(u), pts)
+    yaw_after = pitch_after = None
+    if pivot is not None:  # after landing the foot pivots on its ball (heel slightly raised) to a new heading
+        p0, p1, dyaw, heel_up = pivot
+
+        def yaw_after(tt, p0=p0, p1=p1, dyaw=dyaw):
+            return dyaw * minimum_jerk((tt - p0) / (p1 - p0))
+
+        def pitch_after(tt, p0=p0, p1=p1, heel_up=heel_up):
+            x = np.clip((tt - p0) / (p1 - p0), 0.0, 1.0)
+            return heel_up * np.sin(np.pi * x) ** 2
+
+    yaw = SwingTrack(t_off, t_land, [0.0, u[2], u[3], u[4], 1.0], [yaw0, yaw0, 0.5 * (yaw0 + yaw1), yaw1, yaw1],
+                     after=yaw_after)
+    heel = PchipRamp(t_hr, t_off, 0.0, lift_pitch)
+    pitch = SwingTrack(t_off, t_land, [0.0, u[2], u[3], u[4], 1.0], [lift_pitch, -4.0, -6.0, 0.0, 0.0],
+                       before=heel, after=pitch_after)
+    s_of = lambda uu: float(uu)  # noqa: E731
     return {"toe": toe, "yaw": yaw, "pitch": pitch,
-            "times": {"hr": t_hr, "off": t_off, "pre": t_pre, "apex": t_apex, "above": t_above,
-                      "land": t_land}}
+            "times": {"hr": t_hr, "off": t_off, "land": t_land,
+                      "pre": t_off + _time_at(s_of(u[2]), t_off, t_land),
+                      "apex": t_off + _time_at(s_of(u[3]), t_off, t_land),
+                      "above": t_off + _time_at(s_of(u[4]), t_off, t_land)}}
+
+
+class PchipRamp:
+    """0 -> value between t0 and t1 with the minimum-jerk law (heel rise)."""
+
+    def __init__(self, t0: float, t1: float, v0: float, v1: float):
+        self.t0, self.t1, self.v0, self.v1 = t0, t1, v0, v1
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        # a half minimum-jerk ramp ending with the slope the swing starts with (non-zero): use the
+        # rising half of a smoothstep so the pitch keeps rising into the toe-off
+        x = np.clip((t - self.t0) / (self.t1 - self.t0), 0.0, 1.0)
+        return self.v0 + (self.v1 - self.v0) * x**2 * (3.0 - 2.0 * x)
+
+
+def _time_at(s: float, t_off: float, t_land: float) -> float:
+    taus = np.linspace(0.0, 1.0, 2001)
+    return float(np.interp(s, minimum_jerk(taus), taus) * (t_land - t_off))
 
 
 def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Plan:
@@ -208,11 +271,12 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
         toe0[s][2] = RATIOS["toe_height"] * h
 
     # times (nominal seconds, scaled by tempo)
-    t_hr1, t_off1, t_apex1, t_land1 = T(0.40), T(0.62), T(1.00), T(1.40)
-    t_bent, t_hc = T(1.05), T(1.35)
-    t_h1, t_off2 = T(1.80), T(2.00)
-    t_touch, t_land2 = T(2.40), T(2.80)
-    t_settle, t_up, t_end = T(3.10), T(3.45), T(3.90)
+    t_hr1, t_off1, t_apex1, t_land1 = T(0.40), T(0.62), T(1.00), T(1.45)
+    t_bent, t_hc = T(1.15), T(1.50)
+    t_h1, t_off2 = T(1.85), T(2.05)
+    t_land2 = T(2.90)
+    t_ap2, t_touch = t_off2 + 0.45 * (t_land2 - t_off2), t_land2 - 0.12 * tau
+    t_settle, t_up, t_end = T(3.20), T(3.55), T(4.00)
     t_hr2 = t_off2 - 0.2 * tau
 
     # pelvis: the subject turns toward car forward and bends down over the standing (left) foot
@@ -231,10 +295,10 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     p_shift[2] = p0[2] - 0.015
     squat = (0.12 + 0.02 * rng.standard_normal()) * k
     x_duck = sx + (0.17 + 0.02 * rng.standard_normal()) * k
-    p_bent = np.array([x_duck, ys + 0.04 * k, p0[2] - squat])
+    p_bent = np.array([x_duck, ys + 0.04 * k, p0[2] - 0.4 * squat])
     above1 = land1 + np.array([0.0, 0.0, 0.04])
     p_bent = feasible_pelvis(p_bent, phi_bent, [("l", ankle0["l"]), ("r", above1)], subj, 0.97)
-    p_hc = np.array([x_duck - 0.02 * k, -0.16 * k + 0.015 * rng.standard_normal(), p_bent[2]])
+    p_hc = np.array([x_duck - 0.02 * k, -0.16 * k + 0.015 * rng.standard_normal(), p0[2] - squat])
     p_hc = feasible_pelvis(p_hc, phi_bent + 3, both, subj, 0.955)
     phi_h1 = phi_bent + 0.25 * dphi
     ph = np.array([sx + 0.02 * k, 0.05, p_hc[2] + 0.03])
@@ -243,9 +307,18 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     po2 = np.array([sx + 0.01, 0.13, ph[2]])
     po2 = feasible_pelvis(po2, phi_off2, both, subj, 0.985)
     pt = np.array([sx + 0.01, sy - 0.13, seat_hip])
+    p_ap2 = np.array([sx + 0.01, 0.5 * (po2[1] + pt[1]), max(seat_hip + 0.11, 0.5 * (po2[2] + seat_hip))])
+    # the first foot lands pointing between "away from the hips" (where the body is when it lands)
+    # and car forward (where it will be when seated), so the shank leans over the foot's long axis
+    away = np.degrees(np.arctan2(land1[1] - p_hc[1], land1[0] - p_hc[0]))
+    yaw_seated = end["foot_yaw"]["r"]
+    yaw_l1 = 0.5 * (away + end["yaw_end"]) - st.toe_out
+    end["foot_yaw"]["r"] = yaw_l1
+    end["toe"]["r"] = land1 + toe_offset_world(subj, yaw_l1)
+    pivot_r = (t_off2, t_settle, yaw_seated - yaw_l1, 8.0)
     phi_touch = phi_bent + 0.85 * dphi
     pelvis = [(0.0, p0), (T(0.15), p0), (t_off1, p_shift), (t_bent, p_bent), (t_hc, p_hc), (t_h1, ph),
-              (t_off2, po2), (t_touch, pt), (t_settle, end["p_end"]), (t_end, end["p_end"])]
+              (t_off2, po2), (t_ap2, p_ap2), (t_touch, pt), (t_settle, end["p_end"]), (t_end, end["p_end"])]
     t_turn = T(0.85)
     yaw = [(0.0, phi0), (t_off1, phi0 + 0.3 * (phi_bent - phi0)), (t_turn, phi_bent - 2.0), (t_bent, phi_bent),
            (t_hc, phi_bent + 3), (t_h1, phi_h1),
@@ -255,16 +328,16 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     bend = [(0.0, 0.0), (t_off1, 0.0), (t_bent, 0.6 * side_bend), (t_hc, side_bend), (t_h1, side_bend),
             (t_touch, 0.0), (t_end, 0.0)]
     lean = [(0.0, 0.0), (T(0.2), 0.0), (t_off1, 0.1 * lean_max), (t_turn, 0.5 * lean_max), (t_bent, 0.9 * lean_max),
-            (t_hc, lean_max), (t_h1, lean_max), (t_off2, 0.85 * lean_max), (t_touch, 0.35 * lean_max), (t_up, -8.0),
-            (t_end, -8.0)]
-    tilt = [(0.0, 0.0), (t_h1, 0.0), (t_touch, -6.0), (t_up, -14.0), (t_end, -14.0)]
+            (t_hc, lean_max), (t_h1, lean_max), (t_off2, 0.6 * lean_max), (t_ap2, 0.2 * lean_max),
+            (t_touch, 0.1 * lean_max), (t_up, -8.0), (t_end, -8.0)]
+    tilt = [(0.0, 0.0), (t_h1, 0.0), (t_off2, -6.0), (t_ap2, -18.0), (t_touch, -16.0), (t_up, -14.0), (t_end, -14.0)]
     neck = st.neck_flex * (1.0 + 0.1 * rng.standard_normal())
     necks = [(0.0, 2.0), (T(0.2), 2.0), (t_off1, 0.5 * neck), (t_bent, neck), (t_off2, neck), (t_touch, 0.6 * neck),
              (t_up, 6.0), (t_end, 6.0)]
     twist = [(0.0, 0.0), (t_bent, -6.0), (t_hc, -8.0), (t_touch, -3.0), (t_up, 0.0), (t_end, 0.0)]
-    clear = 0.06 + 0.5 * st.knee_lift + 0.008 * rng.standard_normal()
+    clear = 0.05 + 0.5 * st.knee_lift + 0.006 * rng.standard_normal()
     foot_r = _swing_keys(lay, subj, toe0["r"], yaw0["r"], end["toe"]["r"], end["foot_yaw"]["r"],
-                         t_hr1, t_off1, t_land1, 22.0, clear, rng)
+                         t_hr1, t_off1, t_land1, 22.0, clear, rng, pivot=pivot_r)
     foot_l = _swing_keys(lay, subj, toe0["l"], yaw0["l"], end["toe"]["l"], end["foot_yaw"]["l"],
                          t_hr2, t_off2, t_land2, 18.0, clear, rng)
     keys = {"pelvis": pelvis, "yaw": yaw, "lean": lean, "tilt": tilt, "neck": necks, "twist": twist,
@@ -274,9 +347,11 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
         keys[f"yaw_{s}"] = fk["yaw"]
         keys[f"pitch_{s}"] = fk["pitch"]
         tt = fk["times"]
-        keys[f"poleup_{s}"] = [(0.0, 0.0), (tt["hr"], 0.0), (tt["apex"], 0.3), (tt["land"], 0.2), (t_end, 0.2)]
+        keys[f"poleup_{s}"] = [(0.0, 0.0), (tt["hr"], 0.0), (tt["apex"], 0.05), (tt["land"], 0.05), (t_end, 0.05)]
     info = {"tempo": tau, "start_heading_deg": phi0, "stance_width": w, "stance_y": ys, "lean_max_deg": lean_max,
             "neck_flex_deg": neck, "sill_clearance": clear, "squat": squat}
+    info["drop_window"] = (t_land1, t_h1 + 0.2 * tau)
+    info["swing"] = {"r": (t_off1, t_land1), "l": (t_off2, t_land2)}
     return Plan("A_head_first", t_end, keys, (t_off1, t_h1), info)
 
 
@@ -295,7 +370,7 @@ def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     # seat), feet close to the sill: while sitting down onto the cushion edge the feet stay under
     # the knees, so the thighs pass above the sill
     phi0 = st.facing_b + 4.0 * rng.standard_normal()
-    phi_sit = phi0 + 32.0 + 4.0 * rng.standard_normal()
+    phi_sit = phi0 + 15.0 + 3.0 * rng.standard_normal()
     f0, r0 = heading(phi0), right_of(phi0)
     w = st.stance_width * (1.0 + 0.08 * rng.standard_normal())
     yaw0 = {"r": phi0 - st.toe_out, "l": phi0 + st.toe_out}
@@ -332,13 +407,16 @@ def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     yaw = [(0.0, phi0), (t_turn, phi0 + 5.0), (t_mid, phi_mid), (t_touch, phi_sit), (t_off[lead], phi_sit - 3.0),
            (t_settle, end["yaw_end"]), (t_end, end["yaw_end"])]
     lean_max = st.trunk_lean_b * (1.0 + 0.08 * rng.standard_normal())
+    # sitting down the trunk leans forward; once seated the pelvis rolls back and the back rounds
+    # (slumped), which keeps the head low and forward while the hips flex to lift the legs
     lean = [(0.0, 0.0), (t_turn, 0.05 * lean_max), (t_mid, 0.6 * lean_max), (t_touch, lean_max),
-            (t_off[trail], lean_max), (t_settle, 0.5 * lean_max), (t_up, -8.0), (t_end, -8.0)]
-    tilt = [(0.0, 0.0), (t_touch, 0.0), (t_settle, -8.0), (t_up, -14.0), (t_end, -14.0)]
+            (t_off[trail], lean_max), (t_settle, 0.6 * lean_max), (t_up, -8.0), (t_end, -8.0)]
+    tilt = [(0.0, 0.0), (t_mid, 0.0), (t_touch, -8.0), (t_off[lead], -20.0), (t_settle, -22.0), (t_up, -14.0),
+            (t_end, -14.0)]
     neck = st.neck_flex * (1.0 + 0.1 * rng.standard_normal())
     necks = [(0.0, 2.0), (t_turn, 2.0), (t_touch, neck), (t_settle, neck), (t_up, 6.0), (t_end, 6.0)]
     twist = [(0.0, 0.0), (t_touch, -6.0), (t_settle, 0.0), (t_end, 0.0)]
-    clear = 0.06 + 0.5 * st.knee_lift + 0.008 * rng.standard_normal()
+    clear = 0.08 + 0.5 * st.knee_lift + 0.006 * rng.standard_normal()
     keys = {"pelvis": pelvis, "yaw": yaw, "lean": lean, "tilt": tilt, "neck": necks, "twist": twist}
     for s in "lr":
         fk = _swing_keys(lay, subj, toe0[s], yaw0[s], end["toe"][s], end["foot_yaw"][s],
@@ -347,11 +425,12 @@ def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
         keys[f"yaw_{s}"] = fk["yaw"]
         keys[f"pitch_{s}"] = fk["pitch"]
         tt = fk["times"]
-        keys[f"poleup_{s}"] = [(0.0, 0.0), (t_mid, 0.0), (tt["off"], 0.15), (tt["apex"], 0.3), (tt["land"], 0.2),
-                               (t_end, 0.2)]
+        keys[f"poleup_{s}"] = [(0.0, 0.0), (t_mid, 0.0), (tt["off"], 0.1), (tt["apex"], 0.15), (tt["land"], 0.1),
+                               (t_end, 0.1)]
     info = {"tempo": tau, "start_heading_deg": phi0, "sit_heading_deg": phi_sit, "stance_width": w,
             "stance_y": float(centre[1] - ha * 0), "lean_max_deg": lean_max, "neck_flex_deg": neck,
-            "sill_clearance": clear, "lead_foot": lead, "duck_drop": 0.0}
+            "sill_clearance": clear, "lead_foot": lead, "duck_drop": 0.0,
+            "swing": {s: (t_off[s], t_land[s]) for s in "lr"}}
     return Plan("B_hips_first", t_end, keys, (t_touch - 0.2 * tau, t_settle + 0.2 * tau), info)
 
 

@@ -1,0 +1,276 @@
+"""Physical checks on every clip of sample_data/ (synthetic ingress captures), plus determinism.
+
+Each clip is read back from its BVH file with a small reader of this module (independent of the
+generator's FK) and, when available, with ingress_addon.core.bvh.read_bvh; the checks then run
+on the positions and joint rotations *from the file*.  Thresholds and ranges are the constants of
+ingress_addon.core.ingress_gen.checks (documented in sample_data/README.md); the measured numbers
+are in the test ids' failure messages and in the summary test.
+"""
+
+from __future__ import annotations
+
+import filecmp
+import json
+import subprocess
+import sys
+import time
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ingress_addon.core.ingress_gen import checks
+from ingress_addon.core.ingress_gen.kinematics import C_WORLD_TO_BVH
+from ingress_addon.core.layout import PRESETS, from_dict
+from ingress_addon.core.skeleton import CMU_NAMES, EVENTS, JOINTS
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "sample_data"
+INDEX = json.loads((DATA / "index.json").read_text())
+CLIPS = [c["name"] for c in INDEX["clips"]]
+
+
+# --- a small independent BVH reader -----------------------------------------------------------
+def _rot(axis: str, deg: np.ndarray) -> np.ndarray:
+    a = np.radians(deg)
+    c, s = np.cos(a), np.sin(a)
+    r = np.zeros(a.shape + (3, 3))
+    i = "XYZ".index(axis)
+    j, k = [m for m in range(3) if m != i]
+    r[..., i, i] = 1.0
+    r[..., j, j], r[..., k, k] = c, c
+    r[..., j, k], r[..., k, j] = -s, s
+    if axis == "Y":  # right-handed about Y: z -> x
+        r[..., j, k], r[..., k, j] = s, -s
+    return r
+
+
+def read_bvh_small(path: Path) -> dict:
+    words = path.read_text().split("\n")
+    joints, stack, it = [], [], iter(words)
+    ends = {}
+    for line in it:
+        tok = line.split()
+        if not tok:
+            continue
+        if tok[0] in ("ROOT", "JOINT"):
+            joints.append({"name": tok[1], "parent": stack[-1] if stack else -1})
+        elif tok[0] == "End":
+            ends_owner = len(joints) - 1
+            next(it)  # {
+            ends[ends_owner] = np.array([float(v) for v in next(it).split()[1:4]])
+            next(it)  # }
+        elif tok[0] == "{":
+            stack.append(len(joints) - 1)
+        elif tok[0] == "}":
+            stack.pop()
+        elif tok[0] == "OFFSET":
+            joints[-1]["offset"] = np.array([float(v) for v in tok[1:4]])
+        elif tok[0] == "CHANNELS":
+            joints[-1]["channels"] = tok[2:]
+        elif tok[0] == "MOTION":
+            frames = int(next(it).split()[1])
+            frame_time = float(next(it).split()[2])
+            rows = [next(it) for _ in range(frames)]
+            break
+    data = np.array(" ".join(rows).split(), dtype=float).reshape(frames, -1)
+    col = 0
+    g_rot, g_pos, local = {}, {}, {}
+    for i, j in enumerate(joints):
+        r = np.broadcast_to(np.eye(3), (frames, 3, 3)).copy()
+        pos = None
+        for ch in j["channels"]:
+            if ch.endswith("position"):
+                pos = data[:, col:col + 3] if pos is None else pos
+            else:
+                r = r @ _rot(ch[0], data[:, col])
+            col += 1
+        local[j["name"]] = r
+        if j["parent"] < 0:
+            g_rot[i], g_pos[i] = r, pos
+        else:
+            p = j["parent"]
+            g_pos[i] = g_pos[p] + g_rot[p] @ j["offset"]
+            g_rot[i] = g_rot[p] @ r
+    names = [j["name"] for j in joints]
+    world = {n: (g_pos[i] @ C_WORLD_TO_BVH) / 100.0 for i, n in enumerate(names)}
+    for i, e in ends.items():
+        world[names[i] + "/end"] = ((g_pos[i] + g_rot[i] @ e) @ C_WORLD_TO_BVH) / 100.0
+    c = C_WORLD_TO_BVH
+    local_world = {n: c.T @ r @ c for n, r in local.items()}
+    return {"names": names, "frame_time": frame_time, "frames": frames, "world": world, "local": local_world,
+            "channels": {j["name"]: j["channels"] for j in joints}}
+
+
+@lru_cache(maxsize=None)
+def clip(name: str) -> dict:
+    bvh = read_bvh_small(DATA / "clips" / f"{name}.bvh")
+    side = json.loads((DATA / "clips" / f"{name}.json").read_text())
+    names = {j: CMU_NAMES.get(j) for j in JOINTS}
+    names["head_top"] = "Head/end"
+    p = np.stack([bvh["world"][names[j]] for j in JOINTS], axis=1)
+    inv = {v: k for k, v in CMU_NAMES.items()}
+    local = {inv[n]: r for n, r in bvh["local"].items()}
+    layout = from_dict(side["layout"])
+    res = checks.check_all(p, local, side["subject"]["stature"], layout, side["fps"], side)
+    return {"bvh": bvh, "truth": side, "p": p, "layout": layout, "res": res}
+
+
+def _msg(name: str, key: str) -> str:
+    r = clip(name)["res"][key]
+    return f"{name}: {key} {json.dumps({k: v for k, v in r.items() if k != 'extremes'}, default=str)}"
+
+
+# --- file-level facts ---------------------------------------------------------------------------
+def test_set_size_and_layouts():
+    assert len(CLIPS) >= 40
+    subjects = {c["subject"] for c in INDEX["clips"]}
+    assert len(subjects) >= 5
+    for lay in PRESETS:
+        for strat in ("A_head_first", "B_hips_first"):
+            for s in subjects:
+                assert any(c["layout"] == lay and c["strategy"] == strat and c["subject"] == s
+                           for c in INDEX["clips"]), (lay, strat, s)
+    layouts = json.loads((DATA / "layouts.json").read_text())
+    assert layouts == {k: v.to_dict() for k, v in PRESETS.items()}
+    size = sum(f.stat().st_size for f in DATA.rglob("*") if f.is_file())
+    assert size < 20e6, f"sample_data is {size / 1e6:.1f} MB"
+    statures = sorted(INDEX["subjects"][s]["stature"] for s in subjects)
+    assert statures[0] <= 1.55 and statures[-1] >= 1.85, statures
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_file_format_and_sidecar(name):
+    c = clip(name)
+    t, b = c["truth"], c["bvh"]
+    assert t["synthetic"] is True and t["generator"].startswith("ingress_addon.core.ingress_gen")
+    assert t["unit"] == "cm" and t["up_axis"] == "Y" and t["fps"] >= 60
+    assert abs(1.0 / b["frame_time"] - t["fps"]) < 1e-3, b["frame_time"]
+    assert b["frames"] == t["frames"]
+    assert set(t["events"]) == set(EVENTS) and all(isinstance(v, int) for v in t["events"].values())
+    assert t["strategy"] in ("A_head_first", "B_hips_first") and t["first_foot"] in "lr" and t["first_hip"] in "lr"
+    for j in JOINTS:
+        if j != "head_top":
+            assert CMU_NAMES[j] in b["names"], j
+    assert b["channels"]["Hips"][:3] == ["Xposition", "Yposition", "Zposition"] and len(b["channels"]["Hips"]) == 6
+    assert all(len(ch) == 3 for n, ch in b["channels"].items() if n != "Hips")
+
+
+@pytest.mark.parametrize("name", CLIPS[:6])
+def test_round_trip_project_reader(name):
+    """The project's own BVH reader (core/bvh.py) gives the same world positions as ours."""
+    bvh_mod = pytest.importorskip("ingress_addon.core.bvh")
+    clip_ = bvh_mod.read_bvh(DATA / "clips" / f"{name}.bvh")
+    pts = clip_.world_positions(end_sites=True)
+    ours = clip(name)["bvh"]["world"]
+    names = clip_.point_names(True)
+    for j in ("Hips", "LeftFoot", "RightToeBase", "Head"):
+        p = (pts[:, names.index(j)] @ C_WORLD_TO_BVH) / 100.0
+        assert np.abs(p - ours[j]).max() < 1e-9, j
+
+
+# --- physical checks on every clip --------------------------------------------------------------
+@pytest.mark.parametrize("name", CLIPS)
+def test_link_lengths_constant(name):
+    assert clip(name)["res"]["links"]["ok"], _msg(name, "links")
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_clearance_to_door_frame(name):
+    assert clip(name)["res"]["clearance"]["ok"], _msg(name, "clearance")
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_feet_penetration_and_slide(name):
+    assert clip(name)["res"]["feet"]["ok"], _msg(name, "feet")
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_final_posture_seated(name):
+    assert clip(name)["res"]["seated"]["ok"], _msg(name, "seated")
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_joint_angles_in_normal_ranges(name):
+    assert clip(name)["res"]["angles"]["ok"], _msg(name, "angles")
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_smooth(name):
+    assert clip(name)["res"]["smooth"]["ok"], _msg(name, "smooth")
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_events_hold_at_truth_frames(name):
+    assert clip(name)["res"]["events"]["ok"], _msg(name, "events")
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_strategy_order(name):
+    assert clip(name)["res"]["strategy"]["ok"], _msg(name, "strategy")
+
+
+def test_summary_numbers(capsys):
+    """Worst values over the whole set (printed with -s; always passes if the per-clip tests do)."""
+    worst = {"clearance_mm": 1e9, "slide_mm": 0.0, "penetration_mm": 0.0, "link_spread_mm": 0.0,
+             "accel": 0.0}
+    where = {}
+    for n in CLIPS:
+        r = clip(n)["res"]
+        for key, val, better in (("clearance_mm", r["clearance"]["min_m"] * 1e3, min),
+                                 ("slide_mm", r["feet"].get("max_slide_m", 0) * 1e3, max),
+                                 ("penetration_mm", r["feet"].get("max_penetration_m", 0) * 1e3, max),
+                                 ("link_spread_mm", r["links"]["max_spread_m"] * 1e3, max),
+                                 ("accel", r["smooth"]["max_accel"], max)):
+            if better(val, worst[key]) == val and val != worst[key]:
+                worst[key], where[key] = val, n
+    durations = [c["duration_s"] for c in INDEX["clips"]]
+    with capsys.disabled():
+        print("\nsample_data worst values:", {k: round(v, 3) for k, v in worst.items()}, where)
+        print(f"durations {min(durations):.2f}-{max(durations):.2f} s over {len(CLIPS)} clips")
+    assert worst["link_spread_mm"] <= 0.1
+
+
+# --- car response and variation ------------------------------------------------------------------
+def _plan(strategy: str, layout: str, key: str) -> list[float]:
+    return [clip(c["name"])["truth"]["plan"][key] for c in INDEX["clips"]
+            if c["strategy"] == strategy and c["layout"] == layout]
+
+
+def test_lower_roof_more_neck_flexion():
+    """Head first: the extra ducking (mostly neck) grows as the roof rail comes down (car2 > car1 > car3)."""
+    n2, n1, n3 = (np.mean(_plan("A_head_first", lay, "duck_neck_deg")) for lay in
+                  ("car2_wagon", "car1_small_wagon", "car3_sports"))
+    assert n2 < n1 < n3, (n2, n1, n3)
+
+
+def test_strategies_not_tied_to_car_or_subject():
+    for c in INDEX["clips"]:
+        assert clip(c["name"])["truth"]["strategy"] == c["strategy"]
+    counts = {}
+    for c in INDEX["clips"]:
+        counts.setdefault((c["layout"], c["subject"]), set()).add(c["strategy"])
+    assert all(v == {"A_head_first", "B_hips_first"} for v in counts.values())
+
+
+# --- determinism -------------------------------------------------------------------------------
+SUBSET = [CLIPS[0], CLIPS[len(CLIPS) // 3], CLIPS[len(CLIPS) // 2], CLIPS[-1]]
+
+
+def test_regeneration_is_byte_identical_subset(tmp_path):
+    cmd = [sys.executable, str(ROOT / "tools" / "make_sample_data.py"), "--out", str(tmp_path), "--only", *SUBSET]
+    subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
+    for n in SUBSET:
+        for ext in (".bvh", ".json"):
+            assert filecmp.cmp(tmp_path / "clips" / f"{n}{ext}", DATA / "clips" / f"{n}{ext}", shallow=False), n + ext
+
+
+def test_full_regeneration_is_byte_identical(tmp_path):
+    t0 = time.time()
+    cmd = [sys.executable, str(ROOT / "tools" / "make_sample_data.py"), "--out", str(tmp_path)]
+    subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
+    took = time.time() - t0
+    mismatch = [str(f.relative_to(DATA)) for f in DATA.rglob("*") if f.is_file() and f.suffix in (".bvh", ".json")
+                and not filecmp.cmp(f, tmp_path / f.relative_to(DATA), shallow=False)]
+    assert not mismatch, f"{len(mismatch)} files differ, e.g. {mismatch[:3]} (regeneration took {took:.1f} s)"
