@@ -48,6 +48,9 @@ COLOUR_BY_ITEMS = [
 
 _point_listeners: list[Callable[[Any, tuple[float, float]], None]] = []
 _cache: dict[str, Any] = {"token": None, "map": None}
+_features: dict[tuple, Any] = {}
+"""Motion features by (action pointer, name, stamp): computing one reads the action's poses
+(tens of ms each), so a retraining only recomputes the motions whose events changed."""
 _preview: dict[str, Any] = {"pcoll": None, "key": None, "state": None, "swatches": {}}
 
 
@@ -222,6 +225,7 @@ def gather_entries(scene: Any) -> list[MotionEntry]:
     from . import library
 
     out = []
+    used: set[tuple] = set()
     for action in library.library_actions():
         ing = action.ingress
         events = library.event_frames(action)
@@ -232,13 +236,26 @@ def gather_entries(scene: Any) -> list[MotionEntry]:
             out.append(MotionEntry(action.name, None, common["label"], common["layout"], common["stamp"],
                                    tuple(problems), None, common["source"]))
             continue
+        key = (action.as_pointer(), action.name, common["stamp"])
+        used.add(key)
+        cached = _features.get(key)
+        if cached is not None:
+            out.append(MotionEntry(action.name, cached.copy(), common["label"], common["layout"],
+                                   common["stamp"], (), {e: float(f) for e, f in events.items()},
+                                   common["source"]))
+            continue
         try:
             motion = library.motion_positions(action)
         except library.LibraryError as exc:
             out.append(MotionEntry(action.name, None, common["label"], common["layout"], common["stamp"],
                                    (str(exc),), None, common["source"]))
             continue
-        out.append(entry_from_motion(action.name, motion, events, **common))
+        entry = entry_from_motion(action.name, motion, events, **common)
+        if entry.feature is not None:
+            _features[key] = entry.feature.copy()
+        out.append(entry)
+    for key in [k for k in _features if k not in used]:
+        del _features[key]
     return out
 
 
@@ -364,5 +381,6 @@ def unregister_extra() -> None:
         bpy.utils.previews.remove(pcoll)
     _preview.update(pcoll=None, key=None, state=None, image=None, grid_key=None, grid=None)
     _cache.update(token=None, map=None)
+    _features.clear()
     _point_listeners.clear()
     props.remove_settings("map")

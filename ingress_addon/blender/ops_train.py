@@ -26,7 +26,15 @@ from typing import Any
 import bpy
 from bpy.props import IntProperty
 
-from ..core.motion_map import Cancelled, MapInputError, MotionMap, TrainingSet, build_training_set, train_map
+from ..core.motion_map import (
+    Cancelled,
+    MapInputError,
+    MotionMap,
+    TrainingSet,
+    build_training_set,
+    limit_blas_threads,
+    train_map,
+)
 from . import map_model
 
 _state: dict[str, Any] = {"job": None}
@@ -53,6 +61,7 @@ class TrainJob:
         self.result: MotionMap | None = None
         self.error: str = ""
         self.exception: BaseException | None = None
+        self._restore_blas = None
 
     # worker side: numpy only ---------------------------------------------------------------
     def callback(self, iteration: int, nll: float) -> bool:
@@ -61,9 +70,12 @@ class TrainJob:
 
     def run(self) -> None:
         """The worker body: fit, then put ("done", map) / ("cancelled",) / ("error", text)."""
+        # start() limits the BLAS threads on the main thread before the worker runs; a
+        # synchronous run() limits them itself (see motion_map.limit_blas_threads)
+        threads = None if self._restore_blas is not None else 1
         try:
             mmap = train_map(self.training_set, seed=self.seed, max_iters=self.max_iters,
-                             callback=self.callback)
+                             callback=self.callback, blas_threads=threads)
         except Cancelled:
             self.queue.put(("cancelled",))
         except Exception as exc:  # reported on the main thread
@@ -73,8 +85,15 @@ class TrainJob:
             self.queue.put(("done", mmap))
 
     def start(self) -> None:
+        """Run in a worker thread (call on the main thread; poll() until it is done)."""
+        self._restore_blas = limit_blas_threads(1)
         self.thread = threading.Thread(target=self.run, name="ingress-train-map", daemon=True)
         self.thread.start()
+
+    def _release_blas(self) -> None:
+        if self._restore_blas is not None and (self.thread is None or not self.thread.is_alive()):
+            restore, self._restore_blas = self._restore_blas, None
+            restore()
 
     def cancel(self) -> None:
         self.cancel_event.set()
@@ -96,6 +115,10 @@ class TrainJob:
                     self.result = item[1]
                 elif item[0] == "error":
                     self.error = item[1]
+        if self.outcome is not None:
+            if self.thread is not None:
+                self.thread.join(5.0)  # it has put its last item: ends at once
+            self._release_blas()
         return self.outcome is not None
 
     @property

@@ -494,6 +494,72 @@ class MotionMap:
 
 
 # --------------------------------------------------------------------------------------------
+# BLAS threads
+# --------------------------------------------------------------------------------------------
+
+_BLAS_PREFIXES = ("openblas_", "scipy_openblas_")
+_BLAS_SUFFIXES = ("64_", "")
+
+
+def _openblas_controls() -> list[tuple[Any, Any]]:
+    """(get_num_threads, set_num_threads) of every OpenBLAS loaded in this process (numpy's and
+    scipy's each bundle one).  Linux only (it reads /proc/self/maps); elsewhere an empty list."""
+    import ctypes
+
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+            paths = sorted({line.split()[-1] for line in fh
+                            if "openblas" in line.rsplit("/", 1)[-1].lower() and "/" in line})
+    except OSError:
+        return []
+    out = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for prefix in _BLAS_PREFIXES:
+            for suffix in _BLAS_SUFFIXES:
+                get = getattr(lib, f"{prefix}get_num_threads{suffix}", None)
+                put = getattr(lib, f"{prefix}set_num_threads{suffix}", None)
+                if get is not None and put is not None:
+                    get.restype = ctypes.c_int
+                    put.argtypes = [ctypes.c_int]
+                    out.append((get, put))
+                    break
+            else:
+                continue
+            break
+    return out
+
+
+def limit_blas_threads(n: int = 1) -> Callable[[], None]:
+    """Limit every loaded OpenBLAS to ``n`` threads; returns a function that restores them.
+
+    Why: the fit is a long chain of small (N x N, N ~ 100) matrix operations.  With two BLAS
+    threads on a busy 2-core machine each one waits for a core, and the same fit took 10-16 s
+    instead of 0.2 s (benchmarks/results/map.md); a second BLAS thread also changes the rounding
+    and hence the map.  One thread makes training fast, and the map the same for a seed whatever
+    the core count.  Call it (and the restore) from one thread while no other thread is in BLAS:
+    ``train_map`` does it around the fit, the Blender job on the main thread around its worker.
+    """
+    controls = _openblas_controls()
+    before = []
+    for get, put in controls:
+        try:
+            before.append((put, int(get())))
+            put(int(n))
+        except Exception:  # pragma: no cover - an exotic build
+            continue
+
+    def restore() -> None:
+        for put, value in before:
+            put(value)
+
+    return restore
+
+
+# --------------------------------------------------------------------------------------------
 # training
 # --------------------------------------------------------------------------------------------
 
@@ -513,20 +579,28 @@ def train_map(
     max_iters: int = DEFAULT_MAX_ITERS,
     callback: ProgressCallback | None = None,
     ftol: float = MAP_FTOL,
+    blas_threads: int | None = 1,
 ) -> MotionMap:
     """Fit the GPLVM (2-D, RBF + bias + white, PCA start) to the scaled features.
 
     ``callback(iteration, neg_log_posterior)`` runs after every optimiser iteration; returning
     False raises ``Cancelled`` and nothing is returned (so a caller's previous map stays as it
     was).  Deterministic for a given training set and seed.  ``ftol``: see MAP_FTOL.
+    ``blas_threads``: OpenBLAS threads during the fit (see ``limit_blas_threads``); None leaves
+    them alone (for a caller that limits them itself).
     """
     ts = training_set
     if ts.n < MIN_MOTIONS:
         raise MapInputError(f"need at least {MIN_MOTIONS} usable motions to train a map, got {ts.n}")
     mean, scale = feature_scaling(ts.features)
     scaled = (ts.features - mean) / scale
-    model = _gplvm.GPLVM.fit(scaled, 2, max_iters=int(max_iters), seed=int(seed), callback=callback,
-                             ftol=float(ftol))
+    restore = limit_blas_threads(blas_threads) if blas_threads is not None else None
+    try:
+        model = _gplvm.GPLVM.fit(scaled, 2, max_iters=int(max_iters), seed=int(seed), callback=callback,
+                                 ftol=float(ftol))
+    finally:
+        if restore is not None:
+            restore()
     return MotionMap(model=model, ids=list(ts.ids), labels=list(ts.labels), layouts=list(ts.layouts),
                      stamps=list(ts.stamps), feature_mean=mean, feature_scale=scale, seed=int(seed),
                      max_iters=int(max_iters), excluded=dict(ts.excluded), warnings=list(ts.warnings),

@@ -127,6 +127,22 @@ def test_stale_after_motion_removed_or_added(trained, motions, library):
     assert any("not in the map" in r for r in map_model.stale_reasons(scene))
 
 
+def test_features_cached_until_events_change(trained, motions, library):
+    scene = bpy.context.scene
+    first = {e.id: e.feature for e in map_model.gather_entries(scene)}
+    assert len(map_model._features) == 8
+    library.set_event(motions[1], "hip2_cross", library.event_frames(motions[1])["hip2_cross"] + 3)
+    again = {e.id: e.feature for e in map_model.gather_entries(scene)}
+    assert len(map_model._features) == 8  # the old entry of the changed motion was dropped
+    changed = motions[1].name
+    assert not np.array_equal(first[changed], again[changed])
+    assert all(np.array_equal(first[k], again[k]) for k in first if k != changed)
+    motion = library.motion_positions(motions[1])
+    from ingress_addon.core.features import motion_feature
+
+    np.testing.assert_array_equal(again[changed], motion_feature(motion, library.event_frames(motions[1])))
+
+
 def test_flagged_motion_left_out_with_warning(motions, library):
     library.set_event(motions[5], "foot2_land", None)
     assert motions[5].ingress.problems
@@ -181,11 +197,17 @@ def test_cancel_keeps_previous_map(trained):
 
 
 def test_worker_thread_trains_and_reports_progress(motions):
+    from ingress_addon.core.motion_map import _openblas_controls
+
     scene = bpy.context.scene
+    threads = [get() for get, _ in _openblas_controls()]
     job = ops_train.TrainJob(scene)
     job.start()
+    if threads:
+        assert all(get() == 1 for get, _ in _openblas_controls())  # one BLAS thread while it trains
     job.thread.join(60)
     assert job.poll() and job.outcome == "done"
+    assert [get() for get, _ in _openblas_controls()] == threads  # restored
     assert job.iteration == job.result.info["iterations"] and job.nll is not None
     assert "iteration" in job.status_text()
     level, msg = job.finish()

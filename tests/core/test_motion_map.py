@@ -237,3 +237,23 @@ def test_cancel_through_callback_raises_and_returns_nothing():
     with pytest.raises(motion_map.Cancelled):
         motion_map.train_map(ts, callback=cb)
     assert [s[0] for s in seen] == [1, 2, 3] and all(np.isfinite(s[1]) for s in seen)
+
+
+def test_blas_threads_limited_during_fit_and_restored():
+    controls = motion_map._openblas_controls()
+    if not controls:
+        pytest.skip("no OpenBLAS found in this process (not Linux, or another BLAS)")
+    before = [get() for get, _ in controls]
+    during = []
+
+    def cb(it, nll):
+        during.append([get() for get, _ in controls])
+        return it < 2
+
+    with pytest.raises(motion_map.Cancelled):
+        motion_map.train_map(motion_map.build_training_set(synthetic_entries()), callback=cb)
+    assert during and all(v == [1] * len(controls) for v in during)
+    assert [get() for get, _ in controls] == before  # restored, even after a cancel
+    restore = motion_map.limit_blas_threads(1)
+    restore()
+    assert [get() for get, _ in controls] == before
