@@ -33,6 +33,12 @@ class IngressPanel:
     bl_region_type = "UI"
     bl_category = CATEGORY
 
+    def __init_subclass__(cls, **kwargs) -> None:
+        # Blender takes operator tooltips from the docstring but panel tooltips only from bl_description.
+        super().__init_subclass__(**kwargs)
+        if cls.__doc__ and "bl_description" not in cls.__dict__:
+            cls.bl_description = cls.__doc__.strip()
+
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
         return context.scene is not None and hasattr(context.scene, "ingress")
