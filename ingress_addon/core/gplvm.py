@@ -79,7 +79,7 @@ from typing import Any
 
 import numpy as np
 from scipy import linalg, optimize
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 from scipy.spatial.distance import cdist
 
 __all__ = [
@@ -479,6 +479,16 @@ class GPLVM:
             self._cache.update(chol=chol, kinv=kinv, alpha=kinv @ self.train)
         return self._cache["chol"], self._cache["kinv"], self._cache["alpha"]
 
+    def _chol_inv(self) -> np.ndarray:
+        """Cached inverse of the lower Cholesky factor of K (Fortran order, for BLAS trmm)."""
+        if "rinv" not in self._cache:
+            chol = np.asfortranarray(self._factor()[0])
+            rinv, info = lapack.dtrtri(chol, lower=1)
+            if info != 0:  # pragma: no cover - only on a singular factor
+                raise linalg.LinAlgError(f"dtrtri failed (info={info})")
+            self._cache["rinv"] = np.asfortranarray(np.tril(rinv))
+        return self._cache["rinv"]
+
     def _interp_inverse(self) -> np.ndarray:
         """Cached floored pseudo-inverse of the noise-free K (eigenvalues >= floor * max)."""
         if "kinv0" not in self._cache:
@@ -679,7 +689,8 @@ def variance_grid(
     bounds = (xmin, xmax, ymin, ymax); size = n or (nx, ny).  Returns a (ny, nx) array whose row j
     is y = linspace(ymin, ymax, ny)[j] and column i is x = linspace(xmin, xmax, nx)[i] (image
     origin at the bottom left).  The RBF factorises over the two axes, so only (nx + ny) N
-    exponentials are evaluated; the rest is an (nx ny) x N x N matrix product, done in blocks.
+    exponentials are evaluated; the rest is |L^-1 k|^2 through a triangular matrix product (BLAS
+    trmm, half the flops of k K^-1 k), in blocks that stay in cache.
     """
     if model.latent_dim != 2:
         raise ValueError(f"variance_grid needs a 2-D latent space, got q={model.latent_dim}")
@@ -692,18 +703,17 @@ def variance_grid(
     c = -0.5 / model.lengthscale**2
     ex = np.exp(c * (gx[:, None] - model.latent[None, :, 0]) ** 2)  # nx x N
     ey = np.exp(c * (gy[:, None] - model.latent[None, :, 1]) ** 2)  # ny x N
-    _, kinv, _ = model._factor()
+    rinv = model._chol_inv()  # L^-1 (lower), K^-1 = L^-T L^-1
     a, b = model.rbf_variance, model.bias_variance
-    # k = a e + b with e = ey * ex, so k K^-1 k = e (a^2 K^-1) e + 2ab e K^-1 1 + b^2 1 K^-1 1
-    quad_a = (a * a) * kinv
-    lin = (2.0 * a * b) * kinv.sum(axis=0)
-    const = b * b * float(kinv.sum())
     out = np.empty(ny * nx)
     rows = max(1, 1024 // nx)  # ~1024 grid points per block: temporaries stay in cache
     for y0 in range(0, ny, rows):
-        e = (ey[y0 : y0 + rows, None, :] * ex[None, :, :]).reshape(-1, model.n)
-        p = e @ quad_a
-        p += lin
-        out[y0 * nx : y0 * nx + e.shape[0]] = np.einsum("ij,ij->i", p, e)
-    var = (a + b - const) - out
+        nr = min(rows, ny - y0)
+        k = np.empty((nr * nx, model.n), order="F")  # row r * nx + i: (x_i, y_(y0 + r))
+        np.multiply(ex[:, None, :], ey[None, y0 : y0 + nr, :], out=k.reshape(nx, nr, -1, order="F"))
+        k *= a
+        k += b
+        v = blas.dtrmm(1.0, rinv, k, side=1, lower=1, trans_a=1, overwrite_b=1)  # k L^-T
+        out[y0 * nx : y0 * nx + k.shape[0]] = np.einsum("ij,ij->i", v, v)
+    var = (a + b) - out
     return np.maximum(var, 0.0).reshape(ny, nx)
