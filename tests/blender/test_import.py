@@ -323,3 +323,54 @@ def test_empty_folder_and_missing_file(library, fresh_scene, tmp_path):
     with pytest.raises(library.LibraryError, match="gone.bvh: file not found"):
         library.import_motions(fresh_scene, [str(tmp_path / "gone.bvh")])
     assert _counts() == before
+
+
+# UI ----------------------------------------------------------------------------------------------------
+
+class _Layout:
+    """Stands in for a UILayout in background mode: accepts the calls, checks that props exist."""
+
+    use_property_split = False
+    use_property_decorate = False
+    alignment = "EXPAND"
+    enabled = True
+
+    def __init__(self, calls: list):
+        self.calls = calls
+
+    def __getattr__(self, name):
+        def call(*args, **kwargs):
+            self.calls.append((name, args, kwargs))
+            if name == "prop":
+                data, prop = args[0], args[1]
+                assert prop in data.bl_rna.properties, f"no property {prop!r} on {data}"
+            if name == "template_list":
+                assert hasattr(args[4], args[5])
+            if name == "operator":
+                module, op = args[0].split(".")
+                assert hasattr(bpy.types, f"{module.upper()}_OT_{op}"), args[0]
+            return _Layout(self.calls)
+
+        return call
+
+
+def test_panels_and_list_draw(library, fresh_scene, cmu_path):
+    from ingress_addon.blender import ui_library
+
+    (action,) = library.import_motions(fresh_scene, [str(cmu_path)])
+    context = bpy.context
+    for panel_cls in (ui_library.INGRESS_PT_library, ui_library.INGRESS_PT_events):
+        assert panel_cls.poll(context)
+        calls: list = []
+        panel_cls.draw(type("P", (), {"layout": _Layout(calls)})(), context)
+        assert calls
+        labels = " ".join(str(kw.get("text", "")) for _, _, kw in calls)
+        if panel_cls is ui_library.INGRESS_PT_events:
+            assert "first foot lands on floor" in labels.lower() or "missing" in labels
+    ul = ui_library.INGRESS_UL_motions
+    fake = type("U", (), {"filter_name": "", "use_filter_invert": False, "bitflag_filter_item": 1 << 30})()
+    flags, order = ul.filter_items(fake, context, bpy.data, "actions")
+    assert sum(1 for f in flags if f) == 1 and order == []
+    calls = []
+    ul.draw_item(None, context, _Layout(calls), bpy.data, action, 0, None, "", 0)
+    assert any(kw.get("icon") == "ERROR" for _, _, kw in calls)  # the CMU run is flagged

@@ -1,0 +1,139 @@
+"""Benchmark: importing the sample clips into the motion library vs Blender's own BVH importer alone.
+
+Run with a bpy environment (one per Blender version)::
+
+    .venvs/bpy-4.5/bin/python benchmarks/bench_import.py [--runs 5] [--folder sample_data/clips]
+
+Both sides import the same files into a fresh factory scene, in the same process, alternating run by
+run.  Baseline: `bpy.ops.import_anim.bvh` per file (the settings the library uses: scale 0.01,
+Y up, native rotation modes).  Library: `library.import_motions(scene, [folder])` -- core checks
+of every file first (parse, mapping, units, sidecar, event detection), then the same Blender
+importer, armature reuse (duplicate armatures deleted), metadata, events, markers.  The goal of the
+issue is a ratio library / baseline <= 1.5 (a benchmark, not a timed test).  Writes
+benchmarks/results/import.md (--out to change), and prints the ratio and the medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import datetime
+import io
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+import bpy  # noqa: E402
+
+
+def _quiet():
+    """Blender's importer prints a few lines per file; keep the benchmark's output readable."""
+    return contextlib.redirect_stdout(io.StringIO())
+
+
+def baseline(files: list[str]) -> float:
+    bpy.ops.wm.read_homefile(app_template="")
+    t0 = time.perf_counter()
+    with _quiet():
+        for path in files:
+            bpy.ops.import_anim.bvh(filepath=path, global_scale=0.01, axis_forward="-Z", axis_up="Y",
+                                    rotate_mode="NATIVE", use_fps_scale=False, update_scene_fps=False,
+                                    update_scene_duration=False)
+    return time.perf_counter() - t0
+
+
+def ours(folder: str) -> tuple[float, float, int]:
+    from ingress_addon.blender import library
+
+    bpy.ops.wm.read_homefile(app_template="")
+    t0 = time.perf_counter()
+    with _quiet():
+        actions = library.import_motions(bpy.context.scene, [folder])
+    total = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    library.check_files([folder])
+    checks = time.perf_counter() - t1
+    return total, checks, len(actions)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--folder", default=str(REPO / "sample_data" / "clips"))
+    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "import.md"))
+    args = ap.parse_args()
+    folder = os.path.abspath(args.folder)
+    files = sorted(os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".bvh"))
+    if not files:
+        print(f"no .bvh files in {folder}", file=sys.stderr)
+        return 1
+    import addon_utils
+
+    import ingress_addon
+    from ingress_addon.core.bvh import read_bvh
+
+    addon_utils.enable("io_anim_bvh", default_set=True)
+    ingress_addon.register()
+    frames = sum(read_bvh(p).frames for p in files)
+    try:
+        baseline(files[:2])
+        ours(folder)  # warm-up (imports, caches)
+        base_t, our_t, check_t = [], [], []
+        n = 0
+        for run in range(args.runs):
+            b = baseline(files)
+            o, c, n = ours(folder)
+            base_t.append(b)
+            our_t.append(o)
+            check_t.append(c)
+            print(f"run {run + 1}: Blender importer {b:.3f} s, library {o:.3f} s (core checks {c:.3f} s), "
+                  f"ratio {o / b:.2f}")
+        bpy.ops.wm.read_homefile(app_template="")
+    finally:
+        ingress_addon.unregister()
+    mb, mo, mc = statistics.median(base_t), statistics.median(our_t), statistics.median(check_t)
+    ratio = mo / mb
+    print(f"{len(files)} clips, {frames} frames: Blender importer median {mb:.3f} s, library median "
+          f"{mo:.3f} s (of which core checks {mc:.3f} s): ratio {ratio:.2f} (goal <= 1.5)")
+    lines = [
+        "# Import benchmark: motion library vs Blender's BVH importer alone",
+        "",
+        f"- Date: {datetime.date.today().isoformat()}; Blender {bpy.app.version_string} (bpy module), "
+        f"Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} CPUs (shared)",
+        f"- Files: {len(files)} sample clips ({frames} frames at 60 Hz, {n} motions imported)",
+        f"- Runs: {args.runs}, alternating, each into a fresh factory scene; medians below",
+        "- Command: `" + " ".join([Path(sys.executable).name, "benchmarks/bench_import.py", *sys.argv[1:]])
+        + "`",
+        "",
+        "| | median (s) | per clip (ms) | runs (s) |",
+        "|---|---:|---:|---|",
+        f"| Blender importer alone (`import_anim.bvh`) | {mb:.3f} | {1000 * mb / len(files):.1f} | "
+        + ", ".join(f"{t:.3f}" for t in base_t) + " |",
+        f"| library.import_motions (all of it) | {mo:.3f} | {1000 * mo / len(files):.1f} | "
+        + ", ".join(f"{t:.3f}" for t in our_t) + " |",
+        f"| of which: core checks (parse, map, units, sidecar, events) | {mc:.3f} | "
+        f"{1000 * mc / len(files):.1f} | " + ", ".join(f"{t:.3f}" for t in check_t) + " |",
+        "",
+        f"**Ratio library / Blender importer: {ratio:.2f}** (goal: at most 1.5).",
+        "",
+        "The library runs the same Blender importer per file; on top of it: the core reading of every",
+        "file before anything is created (so a bad file changes nothing), deleting the armature of a",
+        "file whose skeleton is already in the library, metadata, events and markers.",
+        "",
+    ]
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text("\n".join(lines))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    code = main()
+    sys.stdout.flush()
+    os._exit(code)  # bpy 4.5 can hang at interpreter exit
