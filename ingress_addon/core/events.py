@@ -24,7 +24,8 @@ How (meant for real captures, with noise, approach steps and shuffling feet):
   Leaving the ground = the first frame of that swing with the foot more than `touch_height`
   (1 cm) above the ground; landing = the first frame from which the foot stays within
   `touch_height` of the level at which it then rests on the car floor (measured, and checked
-  against layout.floor_height within `floor_tolerance`).
+  against layout.floor_height within `floor_tolerance`) and no faster than `land_speed`
+  (a foot that touches down while still sliding in has not landed yet).
 - Crossing the door plane = the first frame at or past y = 0 on the joint's last entry from
   clearly outside (y < -`plane_margin`), so noise around the plane does not count twice.
 - First foot = the foot whose entry swing starts first (tie: whose ankle crosses first); first
@@ -68,6 +69,8 @@ class EventParams:
     touch_height: float = 0.01
     """A foot is off its support once its lowest point is this high above it, and has landed once
     it is back within this height (m)."""
+    land_speed: float = 0.30
+    """A foot has landed once it is down (touch_height) and no faster than this (m/s)."""
     plane_margin: float = 0.02
     """A joint counts as having crossed the door plane again only after being this far outside (m)."""
 
@@ -256,7 +259,8 @@ def _entry_swing(foot: _Foot, fps: float, p: EventParams, layout: Layout) -> Non
             level = layout.floor_height
         k = first_on
         lo = cross if foot.off is None else max(cross, foot.off)
-        while k - 1 > lo and foot.inboard[k - 1] and h[k - 1] - level <= p.touch_height:
+        while (k - 1 > lo and foot.inboard[k - 1] and h[k - 1] - level <= p.touch_height
+               and foot.speed[k - 1] <= p.land_speed):
             k -= 1
         foot.land = int(k)
         rest = rest_end - first_on
