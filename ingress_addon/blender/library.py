@@ -143,13 +143,15 @@ class INGRESS_PG_motion(bpy.types.PropertyGroup):
     }
 
 
-def _on_active_index(self, context) -> None:
+def _get_active_index(self) -> int:
+    action = self.active_action
+    return bpy.data.actions.find(action.name) if action is not None else -1
+
+
+def _set_active_index(self, value: int) -> None:
     actions = bpy.data.actions
-    if 0 <= self.active_index < len(actions) and is_motion(actions[self.active_index]):
-        scene = self.id_data
-        action = actions[self.active_index]
-        if self.active_action != action:
-            set_active_motion(scene, action)
+    if 0 <= value < len(actions) and is_motion(actions[value]) and actions[value] != self.active_action:
+        set_active_motion(self.id_data, actions[value])
 
 
 def _on_markers_enabled(self, context) -> None:
@@ -163,8 +165,10 @@ class INGRESS_PG_library(bpy.types.PropertyGroup):
         "active_action": PointerProperty(type=bpy.types.Action, name="Active Motion",
                                          description="Motion shown on its armature, with its events "
                                          "as timeline markers"),
-        "active_index": IntProperty(name="Active Motion Index", default=-1, min=-1, update=_on_active_index,
-                                    description="Index of the active motion in the action list"),
+        "active_index": IntProperty(name="Active Motion Index", min=-1, get=_get_active_index,
+                                    set=_set_active_index,
+                                    description="Index of the active motion in the action list (for the "
+                                    "sidebar list; setting it shows that motion)"),
         "markers_enabled": BoolProperty(name="Event Markers", default=True, update=_on_markers_enabled,
                                         description="Mirror the active motion's events to timeline markers"),
     }
@@ -457,15 +461,7 @@ def set_active_motion(scene: bpy.types.Scene, action: bpy.types.Action) -> None:
         scene.render.fps_base = scene.render.fps / fps
     scene.frame_start = ing.frame_start
     scene.frame_end = ing.frame_start + max(ing.frames - 1, 0)
-    lib = library_settings(scene)
-    _guard.busy = True
-    try:
-        lib.active_action = action
-        index = bpy.data.actions.find(action.name)
-        if lib.active_index != index:
-            lib.active_index = index
-    finally:
-        _guard.busy = False
+    library_settings(scene).active_action = action
     sync_markers_from_events(scene)
 
 

@@ -374,3 +374,21 @@ def test_panels_and_list_draw(library, fresh_scene, cmu_path):
     calls = []
     ul.draw_item(None, context, _Layout(calls), bpy.data, action, 0, None, "", 0)
     assert any(kw.get("icon") == "ERROR" for _, _, kw in calls)  # the CMU run is flagged
+
+
+def test_unregister_removes_handlers_and_properties(library, fresh_scene):
+    import ingress_addon
+
+    handlers = [(name, fn) for name, fn in library._HANDLERS]
+    assert all(fn in getattr(bpy.app.handlers, name) for name, fn in handlers)
+    assert hasattr(bpy.types.Action, "ingress")
+    ingress_addon.unregister()
+    try:
+        assert not any(fn in getattr(bpy.app.handlers, name) for name, fn in handlers)
+        assert not hasattr(bpy.types.Action, "ingress")
+        assert not bpy.app.timers.is_registered(library._marker_timer)
+        assert not [n for n in dir(bpy.types) if n.startswith(("INGRESS_UL_motions", "INGRESS_PT_library",
+                                                                  "INGRESS_PG_motion", "INGRESS_OT_import"))]
+    finally:
+        ingress_addon.register()
+    assert all(fn in getattr(bpy.app.handlers, name) for name, fn in handlers)
