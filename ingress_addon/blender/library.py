@@ -521,7 +521,13 @@ def pose_points(ob: bpy.types.Object, action: bpy.types.Action, frames: np.ndarr
     n = len(frames)
     pose: dict[str, np.ndarray] = {}
     out: dict[str, np.ndarray] = {}
-    for bone in arm.bones:  # parents come before children
+    ordered = []
+    stack = [b for b in arm.bones if b.parent is None][::-1]
+    while stack:  # parents before children, whatever order the bones are stored in
+        bone = stack.pop()
+        ordered.append(bone)
+        stack.extend(list(bone.children)[::-1])
+    for bone in ordered:
         name = bone.name
         pb = ob.pose.bones[name]
         basis = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
@@ -713,6 +719,7 @@ def import_motions(
         bpy.ops.object.mode_set(mode="OBJECT")
     before = _snapshot()
     created: list[bpy.types.Action] = []
+    touched: dict[bpy.types.Object, tuple] = {}  # existing armatures: (action, slot, matrix) to restore
     try:
         for capture in captures:
             key = _skeleton_hash(capture)
@@ -724,6 +731,11 @@ def import_motions(
             action.use_fake_user = True
             existing = _find_armature(key)
             if existing is not None and existing != ob:
+                if existing not in touched and existing in before["objects"]:
+                    adt = existing.animation_data
+                    touched[existing] = (adt.action if adt else None,
+                                         getattr(adt, "action_slot", None) if adt else None,
+                                         existing.matrix_world.copy())
                 data = ob.data
                 bpy.data.objects.remove(ob, do_unlink=True)
                 if data.users == 0:
@@ -739,6 +751,12 @@ def import_motions(
             created.append(action)
     except Exception:
         _remove_new(before)
+        for ob, (action, slot, matrix) in touched.items():
+            if ob.animation_data is not None:
+                ob.animation_data.action = action
+                if slot is not None and hasattr(ob.animation_data, "action_slot"):
+                    ob.animation_data.action_slot = slot
+            ob.matrix_world = matrix
         raise
     finally:
         scene.frame_current = prev_frame

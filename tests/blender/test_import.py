@@ -392,3 +392,28 @@ def test_unregister_removes_handlers_and_properties(library, fresh_scene):
     finally:
         ingress_addon.register()
     assert all(fn in getattr(bpy.app.handlers, name) for name, fn in handlers)
+
+
+def test_a_failure_inside_blender_rolls_everything_back(library, fresh_scene, tmp_path, monkeypatch):
+    a = fx.write(tmp_path / "a.bvh", fx.person_bvh())
+    b = fx.write(tmp_path / "b.bvh", fx.person_bvh(frames=30))
+    c = fx.write(tmp_path / "c.bvh", fx.person_bvh(frames=20))
+    (first,) = library.import_motions(fresh_scene, [str(a)])
+    rig = first.ingress.armature
+    before = _counts()
+    real = library._import_one
+    calls = []
+
+    def flaky(context, capture):
+        calls.append(capture.file_name)
+        if capture.file_name == "c.bvh":
+            raise library.LibraryError("c.bvh: Blender's BVH importer failed (simulated)")
+        return real(context, capture)
+
+    monkeypatch.setattr(library, "_import_one", flaky)
+    with pytest.raises(library.LibraryError, match="simulated"):
+        library.import_motions(fresh_scene, [str(b), str(c)])
+    assert calls == ["b.bvh", "c.bvh"]
+    assert _counts() == before
+    assert rig.animation_data.action == first  # b.bvh had been put on the shared armature: undone
+    assert [x.name for x in library.library_actions()] == [first.name]
