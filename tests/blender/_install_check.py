@@ -156,3 +156,7 @@ if __name__ == "__main__":
         outcome = {"fatal": traceback.format_exc()}
     with open(sys.argv[2], "w", encoding="utf-8") as fh:
         json.dump(outcome, fh, indent=2)
+    # Skip the bpy module's teardown, which can crash (4.2) or hang (4.5): see tests/blender/conftest.py.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)

@@ -4,11 +4,18 @@
 - Every test starts and ends with a fresh factory scene (`wm.read_homefile(app_template="")`).
 - Request the `addon` fixture (or `pytestmark = pytest.mark.usefixtures("addon")`) to have the in-repo
   package registered; it is unregistered at the end of the session.
-- At the end of the session nothing of the add-on may remain registered (bpy 4.5 even hangs at exit
-  while an operator or panel class is still registered): leftovers are removed and reported as an error.
+- At the end of the session nothing of the add-on may remain registered: leftovers are removed and
+  reported as an error.
+- The process then ends with os._exit(pytest's status), skipping the bpy module's own teardown: bpy
+  4.2.23 segfaults at exit once any property with an `update=` callback was registered (even a bare
+  PropertyGroup, registered and unregistered), and bpy 4.5.17 hangs at exit while an operator or panel
+  class is still registered.  Neither happens in the Blender program; both would fail a passing run.
 """
 
 from __future__ import annotations
+
+import os
+import sys
 
 import pytest
 
@@ -62,3 +69,17 @@ def fresh_scene():
 @pytest.fixture(scope="session")
 def blender_version() -> tuple[int, int, int]:
     return tuple(bpy.app.version)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config._ingress_exitstatus = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    status = getattr(config, "_ingress_exitstatus", None)
+    if bpy is None or status is None:
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
