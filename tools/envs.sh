@@ -56,7 +56,9 @@ for name in "${names[@]}"; do
     rm -rf "$dir"
     "$PY" -m venv "$dir"
     # shellcheck disable=SC2086
-    "$dir/bin/python" -m pip install --quiet --disable-pip-version-check $reqs
+    # (pip's notes about this machine's optional local indexes are noise: filtered out)
+    "$dir/bin/python" -m pip install --quiet --disable-pip-version-check $reqs \
+      2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
     echo "$reqs" > "$stamp"
     echo "envs: $name ready in $(( $(date +%s) - start )) s"
   )

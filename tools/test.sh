@@ -38,7 +38,7 @@ run_stage() {
     *) verdict="FAIL (exit $rc)" ;;
   esac
   [ $rc -eq 0 ] || FAILED=$((FAILED + 1))
-  SUMMARY+=("$(printf '%-34s %-28s %5d s' "$name" "$verdict" $(( $(date +%s) - start )))")
+  SUMMARY+=("$(printf '%-36s %-30s %5d s' "$name" "$verdict" $(( $(date +%s) - start )))")
   echo "=== test.sh: $name: $verdict"
   return $rc
 }
@@ -56,7 +56,7 @@ summary() {
 
 envs=(core)
 for v in "${BLENDERS[@]}"; do envs+=("bpy-$v"); done
-if ! run_stage "environments (${envs[*]})" bash tools/envs.sh "${envs[@]}"; then
+if ! run_stage "environments" bash tools/envs.sh "${envs[@]}"; then
   summary
   exit 1
 fi

@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import tomllib
+import zipfile
 from pathlib import Path
 
 import bpy
@@ -64,6 +65,21 @@ def _assert_nothing_left(state: dict, when: str) -> None:
     assert not state["scene_ingress"], f"{when}: Scene.ingress left"
     for key in ("handlers", "timers", "menu_entries", "properties", "keymap_items"):
         assert state[key] == [], f"{when}: {key} left: {state[key]}"
+
+
+def test_zip_holds_the_package_and_exactly_the_wheels_its_manifest_lists(extension_zip):
+    with zipfile.ZipFile(extension_zip) as zf:
+        names = zf.namelist()
+        manifest = tomllib.loads(zf.read("blender_manifest.toml").decode("utf-8"))
+    assert "__init__.py" in names and "core/layout.py" in names and "blender/ui.py" in names
+    assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
+    generated = manifest["build"]["generated"]
+    assert generated["platforms"] == ["linux-x64"]
+    wheels = sorted(n for n in names if n.endswith(".whl"))
+    assert sorted(w.removeprefix("./") for w in generated["wheels"]) == wheels
+    assert [w.split("-")[2] for w in wheels] == ["cp311", "cp313"]  # Blender 4.2-5.0 and 5.1+
+    assert all("manylinux" in w and "x86_64" in w for w in wheels)
+    assert not [n for n in names if n.startswith("wheels/numpy")]
 
 
 def test_installs_and_enables(install):
