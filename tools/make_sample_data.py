@@ -30,8 +30,13 @@ def clip_name(layout: str, strategy: str, subject: str, trial: int) -> str:
 
 
 def all_clips() -> list[tuple[str, str, str, int]]:
-    return [(lay, strat, sid, tr) for lay in PRESETS for strat in STRATEGIES for sid in SUBJECTS
-            for tr in range(TRIALS)]
+    return [
+        (lay, strat, sid, tr)
+        for lay in PRESETS
+        for strat in STRATEGIES
+        for sid in SUBJECTS
+        for tr in range(TRIALS)
+    ]
 
 
 def dumps(obj) -> str:
@@ -45,10 +50,19 @@ def write_clip(out: Path, lay: str, strat: str, sid: str, tr: int, strict: bool 
     clips.mkdir(parents=True, exist_ok=True)
     (clips / f"{name}.bvh").write_text(clip.bvh, newline="\n")
     (clips / f"{name}.json").write_text(dumps(clip.truth), newline="\n")
-    return {"name": name, "bvh": f"clips/{name}.bvh", "json": f"clips/{name}.json", "layout": lay,
-            "strategy": strat, "subject": sid, "trial": tr, "frames": clip.truth["frames"],
-            "duration_s": clip.truth["duration_s"], "first_foot": clip.truth["first_foot"],
-            "first_hip": clip.truth["first_hip"]}
+    return {
+        "name": name,
+        "bvh": f"clips/{name}.bvh",
+        "json": f"clips/{name}.json",
+        "layout": lay,
+        "strategy": strat,
+        "subject": sid,
+        "trial": tr,
+        "frames": clip.truth["frames"],
+        "duration_s": clip.truth["duration_s"],
+        "first_foot": clip.truth["first_foot"],
+        "first_hip": clip.truth["first_hip"],
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,9 +81,18 @@ def main(argv: list[str] | None = None) -> int:
     entries = [write_clip(out, *c, strict=not args.lenient) for c in todo]
     if not args.only:
         (out / "layouts.json").write_text(dumps({k: v.to_dict() for k, v in PRESETS.items()}), newline="\n")
-        index = {"synthetic": True, "generator": GENERATOR, "fps": 60, "unit": "cm", "up_axis": "Y",
-                 "trials_per_condition": TRIALS, "subjects": {k: s.to_dict() for k, s in SUBJECTS.items()},
-                 "strategies": list(STRATEGIES), "layouts": list(PRESETS), "clips": entries}
+        index = {
+            "synthetic": True,
+            "generator": GENERATOR,
+            "fps": 60,
+            "unit": "cm",
+            "up_axis": "Y",
+            "trials_per_condition": TRIALS,
+            "subjects": {k: s.to_dict() for k, s in SUBJECTS.items()},
+            "strategies": list(STRATEGIES),
+            "layouts": list(PRESETS),
+            "clips": entries,
+        }
         (out / "index.json").write_text(dumps(index), newline="\n")
     print(f"wrote {len(entries)} clips to {out} in {time.time() - t0:.1f} s")
     return 0

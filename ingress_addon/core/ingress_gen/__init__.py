@@ -10,5 +10,16 @@ from .anthropometry import SUBJECTS, Style, Subject
 from .generate import FPS, GENERATOR, VERSION, Clip, generate, generate_clip, seed_for
 from .strategies import STRATEGIES
 
-__all__ = ["generate", "generate_clip", "Clip", "SUBJECTS", "Subject", "Style", "STRATEGIES", "FPS", "GENERATOR",
-           "VERSION", "seed_for"]
+__all__ = [
+    "generate",
+    "generate_clip",
+    "Clip",
+    "SUBJECTS",
+    "Subject",
+    "Style",
+    "STRATEGIES",
+    "FPS",
+    "GENERATOR",
+    "VERSION",
+    "seed_for",
+]

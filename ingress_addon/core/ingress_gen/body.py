@@ -67,8 +67,9 @@ def point_box_distance(pts: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.nd
     return np.linalg.norm(d, axis=-1)
 
 
-def segment_box_distance(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                         iterations: int = 40) -> np.ndarray:
+def segment_box_distance(
+    a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, iterations: int = 40
+) -> np.ndarray:
     """Distance from each segment a[f]-b[f] to a box (to ~1e-7 of the segment length): the
     point-box distance is convex along the segment, so a ternary search finds its minimum."""
     seg = b - a
@@ -91,9 +92,13 @@ def frame_boxes(layout: Layout) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return {p.name: (p.lower, p.upper) for p in build_parts(layout) if p.name in FRAME_PARTS}
 
 
-def clearances(positions: np.ndarray, stature: float, layout: Layout,
-               parts: tuple[str, ...] = FRAME_PARTS, volumes: tuple[str, ...] | None = None
-               ) -> dict[tuple[str, str], np.ndarray]:
+def clearances(
+    positions: np.ndarray,
+    stature: float,
+    layout: Layout,
+    parts: tuple[str, ...] = FRAME_PARTS,
+    volumes: tuple[str, ...] | None = None,
+) -> dict[tuple[str, str], np.ndarray]:
     """(volume, part) -> (F,) clearance in metres."""
     boxes = frame_boxes(layout)
     out = {}

@@ -54,7 +54,7 @@ def channels_fk(rig: dict[str, RigJoint], channels: np.ndarray) -> dict[str, np.
     col = 3
     for name in BVH_ORDER:
         j = rig[name]
-        r_local = euler_to_matrix(channels[:, col:col + 3], j.order)
+        r_local = euler_to_matrix(channels[:, col : col + 3], j.order)
         col += 3
         if j.parent is None:
             pos[name] = channels[:, 0:3]

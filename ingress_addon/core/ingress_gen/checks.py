@@ -77,6 +77,13 @@ def _support(xy_y: np.ndarray, layout: Layout) -> np.ndarray:
     return s
 
 
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) of each run of True."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    d = np.flatnonzero(np.diff(m.astype(int)))
+    return list(zip(d[::2], d[1::2]))
+
+
 def feet(p: np.ndarray, stature: float, layout: Layout, events: dict, first_foot: str) -> dict:
     out = {"ok": True, "max_penetration_m": 0.0, "max_slide_m": 0.0, "slide_where": ""}
     ha, ht = RATIOS["ankle_height"] * stature, RATIOS["toe_height"] * stature
@@ -85,16 +92,23 @@ def feet(p: np.ndarray, stature: float, layout: Layout, events: dict, first_foot
         ankle, toe = _j(p, f"ankle_{side}"), _j(p, f"toe_{side}")
         for pt, off in ((ankle, ha), (toe, ht)):
             sup = _support(pt[:, 1], layout)
-            pen = np.nanmax(sup - (pt[:, 2] - off))
-            out["max_penetration_m"] = max(out["max_penetration_m"], float(pen))
+            pen = sup - (pt[:, 2] - off)
+            if np.nanmax(pen) > out["max_penetration_m"]:
+                out["max_penetration_m"] = float(np.nanmax(pen))
+                out["penetration_where"] = f"{side} frame {int(np.nanargmax(pen))}"
         off_f, land_f = events[f"foot{n}_off"], events[f"foot{n}_land"]
-        for phase, sl, base in (("ground", slice(0, off_f), 0.0), ("floor", slice(land_f, None), layout.floor_height)):
+        for phase, sl, base in (
+            ("ground", slice(0, off_f), 0.0),
+            ("floor", slice(land_f, None), layout.floor_height),
+        ):
             t = toe[sl]
             slide = float(np.max(np.linalg.norm(t[:, :2] - t[0, :2], axis=1)))
             a = ankle[sl]
             flat = a[:, 2] - ha <= base + 0.01
-            if flat.any():
-                af = a[flat]
+            # the heel must not move while it is down; between heel-down runs the foot may pivot on
+            # its ball with the heel raised (the ball is checked above over the whole phase)
+            for r0, r1 in _runs(flat):
+                af = a[r0:r1]
                 slide = max(slide, float(np.max(np.linalg.norm(af[:, :2] - af[0, :2], axis=1))))
             if slide > out["max_slide_m"]:
                 out["max_slide_m"], out["slide_where"] = slide, f"{side} {phase}"
@@ -109,24 +123,36 @@ def seated(p: np.ndarray, stature: float, layout: Layout) -> dict:
     in_xy = abs(pel[0] - sx) <= half_l and abs(pel[1] - sy) <= half_w
     above = pel[2] > sz
     lows = [float(truth.foot_low(p, s, stature)[-1] - layout.floor_height) for s in ("l", "r")]
-    inboard = all(min(_j(p, f"ankle_{s}")[-1, 1], _j(p, f"toe_{s}")[-1, 1]) >= layout.sill_width for s in "lr")
+    inboard = all(
+        min(_j(p, f"ankle_{s}")[-1, 1], _j(p, f"toe_{s}")[-1, 1]) >= layout.sill_width for s in "lr"
+    )
     front_edge = layout.forward * (layout.forward * sx + half_l)  # x of the cushion's front edge
     in_front = all(layout.forward * (_j(p, f"toe_{s}")[-1, 0] - front_edge) > 0.0 for s in "lr")
     ok = in_xy and above and all(abs(v) <= 0.01 for v in lows) and inboard and in_front
-    return {"ok": bool(ok), "pelvis": pel.round(4).tolist(), "pelvis_on_cushion": bool(in_xy),
-            "pelvis_above_seat_m": float(pel[2] - sz), "feet_above_floor_m": lows, "feet_inboard": bool(inboard),
-            "toes_in_front_of_cushion": bool(in_front)}
+    return {
+        "ok": bool(ok),
+        "pelvis": pel.round(4).tolist(),
+        "pelvis_on_cushion": bool(in_xy),
+        "pelvis_above_seat_m": float(pel[2] - sz),
+        "feet_above_floor_m": lows,
+        "feet_inboard": bool(inboard),
+        "toes_in_front_of_cushion": bool(in_front),
+    }
 
 
 def smooth(p: np.ndarray, fps: float) -> dict:
     acc = np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1) * fps**2
     f, j = np.unravel_index(int(np.argmax(acc)), acc.shape)
-    return {"ok": float(acc.max()) <= ACCEL_MAX, "max_accel": float(acc.max()), "joint": JOINTS[j],
-            "frame": int(f) + 1}
+    return {
+        "ok": float(acc.max()) <= ACCEL_MAX,
+        "max_accel": float(acc.max()),
+        "joint": JOINTS[j],
+        "frame": int(f) + 1,
+    }
 
 
 def events(p: np.ndarray, stature: float, layout: Layout, fps: float, tr: dict) -> dict:
-    """Recompute the events by truth.py and verify each at its frame (holds; did not hold one frame before)."""
+    """Recompute the events (truth.py) and verify each at its frame: holds there, not one frame before."""
     try:
         got = truth.compute_events(p, stature, layout, fps)
     except ValueError as e:
@@ -142,22 +168,37 @@ def events(p: np.ndarray, stature: float, layout: Layout, fps: float, tr: dict) 
     holds = {}
     for n, side in (("1", ff), ("2", sf)):
         f = ev[f"foot{n}_off"]
-        holds[f"foot{n}_off"] = low[side][f] > truth.LIFT_HEIGHT and (f == 0 or low[side][:f].max() <= truth.LIFT_HEIGHT)
+        holds[f"foot{n}_off"] = low[side][f] > truth.LIFT_HEIGHT and (
+            f == 0 or low[side][:f].max() <= truth.LIFT_HEIGHT
+        )
         f = ev[f"ankle{n}_cross"]
         ay = _j(p, f"ankle_{side}")[:, 1]
         holds[f"ankle{n}_cross"] = ay[f] >= 0 and (f == 0 or ay[:f].max() < 0)
         f = ev[f"foot{n}_land"]
-        ok_land = (low[side] <= layout.floor_height + truth.LAND_HEIGHT) & (speed[side] <= truth.LAND_SPEED) & \
-            (_j(p, f"ankle_{side}")[:, 1] >= layout.sill_width) & (_j(p, f"toe_{side}")[:, 1] >= layout.sill_width)
-        holds[f"foot{n}_land"] = bool(ok_land[f]) and not ok_land[ev[f"foot{n}_off"]:f].any()
+        ok_land = (
+            (low[side] <= layout.floor_height + truth.LAND_HEIGHT)
+            & (speed[side] <= truth.LAND_SPEED)
+            & (_j(p, f"ankle_{side}")[:, 1] >= layout.sill_width)
+            & (_j(p, f"toe_{side}")[:, 1] >= layout.sill_width)
+        )
+        holds[f"foot{n}_land"] = bool(ok_land[f]) and not ok_land[ev[f"foot{n}_off"] : f].any()
     for n, side in (("1", h1), ("2", h2)):
         f = ev[f"hip{n}_cross"]
         hy = _j(p, f"hip_{side}")[:, 1]
         holds[f"hip{n}_cross"] = hy[f] >= 0 and (f == 0 or hy[:f].max() < 0)
-    ok = all(abs(d) <= 1 for d in diffs.values()) and all(holds.values()) and got["first_foot"] == ff \
+    ok = (
+        all(abs(d) <= 1 for d in diffs.values())
+        and all(holds.values())
+        and got["first_foot"] == ff
         and got["first_hip"] == h1
-    return {"ok": bool(ok), "frame_diffs": diffs, "holds": {k: bool(v) for k, v in holds.items()},
-            "recomputed": got["events"], "head_cross": got["head_cross"]}
+    )
+    return {
+        "ok": bool(ok),
+        "frame_diffs": diffs,
+        "holds": {k: bool(v) for k, v in holds.items()},
+        "recomputed": got["events"],
+        "head_cross": got["head_cross"],
+    }
 
 
 def strategy_order(tr: dict, head_cross: int) -> dict:
@@ -214,15 +255,20 @@ def joint_angles(local: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray
         bb = np.arcsin(np.clip(r[:, 0, 2], -1, 1))
         aa = np.arctan2(-r[:, 1, 2], r[:, 2, 2])
         cc = np.arctan2(-r[:, 0, 1], r[:, 0, 0])
-        out[f"hip_{s}"] = {"flexion": -np.degrees(aa), "abduction": -sg * np.degrees(bb),
-                           "rotation": sg * np.degrees(cc)}
+        out[f"hip_{s}"] = {
+            "flexion": -np.degrees(aa),
+            "abduction": -sg * np.degrees(bb),
+            "rotation": sg * np.degrees(cc),
+        }
         d = local[f"knee_{s}"] @ down
         out[f"knee_{s}"] = {"flexion": np.degrees(np.arctan2(d[:, 1], -d[:, 2]))}
         a, b, g = _zyx(local[f"ankle_{s}"])
         out[f"ankle_{s}"] = {"plantarflexion": a, "inversion": sg * b, "twist": g}
         d = local[f"shoulder_{s}"] @ down
-        out[f"shoulder_{s}"] = {"flexion": np.degrees(np.arctan2(-d[:, 1], -d[:, 2])),
-                                "abduction": np.degrees(np.arcsin(np.clip(sg * d[:, 0], -1, 1)))}
+        out[f"shoulder_{s}"] = {
+            "flexion": np.degrees(np.arctan2(-d[:, 1], -d[:, 2])),
+            "abduction": np.degrees(np.arcsin(np.clip(sg * d[:, 0], -1, 1))),
+        }
         d = local[f"elbow_{s}"] @ down
         out[f"elbow_{s}"] = {"flexion": np.degrees(np.arctan2(-d[:, 1], -d[:, 2]))}
     for j in ("spine", "chest", "neck", "head"):
@@ -246,10 +292,15 @@ def angle_ranges(local: dict[str, np.ndarray]) -> dict:
     return {"ok": not bad, "violations": bad, "extremes": extremes}
 
 
-def check_all(p: np.ndarray, local: dict[str, np.ndarray] | None, stature: float, layout: Layout, fps: float,
-              tr: dict) -> dict[str, dict]:
-    res = {"links": link_lengths(p), "clearance": clearance(p, stature, layout),
-           "smooth": smooth(p, fps), "seated": seated(p, stature, layout)}
+def check_all(
+    p: np.ndarray, local: dict[str, np.ndarray] | None, stature: float, layout: Layout, fps: float, tr: dict
+) -> dict[str, dict]:
+    res = {
+        "links": link_lengths(p),
+        "clearance": clearance(p, stature, layout),
+        "smooth": smooth(p, fps),
+        "seated": seated(p, stature, layout),
+    }
     ev = events(p, stature, layout, fps, tr)
     res["events"] = ev
     if ev["ok"]:

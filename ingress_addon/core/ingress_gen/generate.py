@@ -30,8 +30,17 @@ VERSION = "1.0"
 FPS = 60
 GENERATOR = f"ingress_addon.core.ingress_gen {VERSION}"
 DUCK_PARTS = ("roof_rail",)
-DUCK_VOLUMES = ("head", "neck", "trunk_high", "trunk_mid", "shoulders", "upper_arm_l", "upper_arm_r",
-                "forearm_l", "forearm_r")
+DUCK_VOLUMES = (
+    "head",
+    "neck",
+    "trunk_high",
+    "trunk_mid",
+    "shoulders",
+    "upper_arm_l",
+    "upper_arm_r",
+    "forearm_l",
+    "forearm_r",
+)
 
 
 @dataclass
@@ -60,8 +69,10 @@ def _eval_track(keys: list[tuple[float, object]], t: np.ndarray) -> np.ndarray:
 def evaluate(plan: Plan, fps: float = FPS) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     n = int(round(plan.duration * fps)) + 1
     t = np.arange(n) / fps
-    return t, {name: (np.asarray(keys(t), float) if callable(keys) else _eval_track(keys, t))
-               for name, keys in plan.keys.items()}
+    return t, {
+        name: (np.asarray(keys(t), float) if callable(keys) else _eval_track(keys, t))
+        for name, keys in plan.keys.items()
+    }
 
 
 def _canonical(layout: Layout) -> Layout:
@@ -86,9 +97,16 @@ def planted_weight(t: np.ndarray, t_off: float, t_land: float, ramp: float = 0.2
     return 1.0 - duck_window(t, min(t_off + ramp, mid), max(t_land - ramp, mid), ramp)
 
 
-def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck: np.ndarray,
-                extra_lean: np.ndarray, arm: dict, extra_drop: np.ndarray | None = None,
-                feet: dict | None = None) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
+def build_local(
+    tr: dict[str, np.ndarray],
+    subj: Subject,
+    rig: dict,
+    extra_neck: np.ndarray,
+    extra_lean: np.ndarray,
+    arm: dict,
+    extra_drop: np.ndarray | None = None,
+    feet: dict | None = None,
+) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     """Root position and world-frame local rotations of every joint for evaluated tracks."""
     rad = np.radians
     lean = tr["lean"] + extra_lean
@@ -107,8 +125,11 @@ def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck:
     }
     f = len(yaw)
     for s, sg in (("l", 1.0), ("r", -1.0)):
-        local[f"shoulder_{s}"] = (rot_y(rad(np.full(f, -sg * arm["abd"]))) @ rot_x(rad(-arm["flex"] - 0.8 * np.maximum(lean, 0.0)))
-                                  @ rot_z(rad(np.full(f, -sg * arm["int"]))))
+        local[f"shoulder_{s}"] = (
+            rot_y(rad(np.full(f, -sg * arm["abd"])))
+            @ rot_x(rad(-arm["flex"] - 0.8 * np.maximum(lean, 0.0)))
+            @ rot_z(rad(np.full(f, -sg * arm["int"])))
+        )
         local[f"elbow_{s}"] = rot_x(rad(-arm["elbow"] - 0.5 * np.maximum(lean, 0.0)))
         local[f"wrist_{s}"] = np.broadcast_to(np.eye(3), (f, 3, 3)).copy()
     pelvis = tr["pelvis"].copy()
@@ -126,8 +147,11 @@ def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck:
         ankle_t = tr[f"toe_{s}"] - r_f @ toe_off
         hip = pelvis + r_p @ np.asarray(rig[f"hip_{s}"].offset)
         f_foot = np.stack([np.cos(rad(tr[f"yaw_{s}"])), np.sin(rad(tr[f"yaw_{s}"])), np.zeros(f)], axis=1)
-        pole = normalize(pw * (0.85 * f_foot + 0.15 * f_pel) + (1.0 - pw) * (0.1 * f_foot + 0.9 * f_pel)
-                         + tr[f"poleup_{s}"][:, None] * up)
+        pole = normalize(
+            pw * (0.85 * f_foot + 0.15 * f_pel)
+            + (1.0 - pw) * (0.1 * f_foot + 0.9 * f_pel)
+            + tr[f"poleup_{s}"][:, None] * up
+        )
         r_thigh, knee, reach = leg_ik(hip, ankle_t, pole, subj.thigh, subj.shank)
         local[f"hip_{s}"] = np.swapaxes(r_p, 1, 2) @ r_thigh
         local[f"knee_{s}"] = rot_x(knee)
@@ -138,6 +162,8 @@ def build_local(tr: dict[str, np.ndarray], subj: Subject, rig: dict, extra_neck:
     return pelvis, local, diag
 
 
+LEG_MARGIN = 0.015
+"""A swinging leg keeps at least this clearance (m) above the sill (the checks require 5 mm)."""
 DORSI_MAX = 20.0
 """Planted feet: the heel rises (the foot pivots about the ball) rather than dorsiflex more than this."""
 SWING_ANKLE = 8.0
@@ -206,8 +232,14 @@ def seed_for(layout: Layout, strategy: str, subject: Subject, trial: int, base: 
     return int.from_bytes(hashlib.sha256(key).digest()[:4], "little")
 
 
-def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: int = 0,
-                  seed: int | None = None, strict: bool = True) -> Clip:
+def generate_clip(
+    layout: Layout,
+    strategy: str,
+    subject: Subject | str,
+    trial: int = 0,
+    seed: int | None = None,
+    strict: bool = True,
+) -> Clip:
     layout = validate(layout)
     if isinstance(subject, str):
         subject = SUBJECTS[subject]
@@ -220,8 +252,12 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
     plan = PLANNERS[strategy](lay_c, subject, rng)
     t, tr = evaluate(plan)
     rig = build_rig(subject)
-    arm = {"abd": 12.0 + 3.0 * rng.standard_normal(), "flex": 25.0 + 5.0 * rng.standard_normal(),
-           "int": 40.0 + 5.0 * rng.standard_normal(), "elbow": 95.0 + 6.0 * rng.standard_normal()}
+    arm = {
+        "abd": 12.0 + 3.0 * rng.standard_normal(),
+        "flex": 25.0 + 5.0 * rng.standard_normal(),
+        "int": 40.0 + 5.0 * rng.standard_normal(),
+        "elbow": 95.0 + 6.0 * rng.standard_normal(),
+    }
 
     # --- ducking: the least extra neck (then trunk, pelvis) flexion that gives the subject's margin.
     # lam(t) is a sum of bumps placed where the head/upper body comes closest to the frame; per unit
@@ -237,8 +273,11 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
     side_t = np.zeros_like(t)  # pillar avoidance: 0..1, turns the heading toward the car and shifts
     tr0 = {k: v.copy() for k, v in tr.items()}  # the pelvis rearward near the front pillar
 
-    feet = {"heel": {s: np.zeros_like(t) for s in "lr"}, "swing_delta": {"l": None, "r": None},
-            "planted": {s: planted_weight(t, *plan.info["swing"][s]) for s in "lr"}}
+    feet = {
+        "heel": {s: np.zeros_like(t) for s in "lr"},
+        "swing_delta": {"l": None, "r": None},
+        "planted": {s: planted_weight(t, *plan.info["swing"][s]) for s in "lr"},
+    }
 
     def ducked(lam_t: np.ndarray, side: np.ndarray | None = None):
         a1 = np.minimum(lam_t, 1.0)
@@ -246,21 +285,35 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
         side = side_t if side is None else side
         tr["yaw"] = tr0["yaw"] - 25.0 * side
         tr["pelvis"] = tr0["pelvis"] + np.outer(side, [0.06, 0.0, 0.0])
-        return build_local(tr, subject, rig, neck_cap * a1, 4.0 * a1 + 10.0 * a2, arm,
-                           drop_cap * (0.5 * a1 + 1.0 * a2) * drop_ok, feet)
+        return build_local(
+            tr,
+            subject,
+            rig,
+            neck_cap * a1,
+            4.0 * a1 + 10.0 * a2,
+            arm,
+            drop_cap * (0.5 * a1 + 1.0 * a2) * drop_ok,
+            feet,
+        )
 
     def pillar_worst(lam_t: np.ndarray, side: np.ndarray) -> tuple[float, int]:
         r_, l_, _ = ducked(lam_t, side)
-        cl = body.clearances(_positions(rig, r_, l_), subject.stature, lay_c, parts=("pillar_front", "pillar_rear"),
-                             volumes=DUCK_VOLUMES)
+        cl = body.clearances(
+            _positions(rig, r_, l_),
+            subject.stature,
+            lay_c,
+            parts=("pillar_front", "pillar_rear"),
+            volumes=DUCK_VOLUMES,
+        )
         per_frame = np.min(np.stack(list(cl.values())), axis=0)
         i = int(np.argmin(per_frame))
         return float(per_frame[i]), i
 
     def worst(lam_t: np.ndarray) -> tuple[float, int]:
         r_, l_, _ = ducked(lam_t)
-        cl = body.clearances(_positions(rig, r_, l_), subject.stature, lay_c, parts=DUCK_PARTS,
-                             volumes=DUCK_VOLUMES)
+        cl = body.clearances(
+            _positions(rig, r_, l_), subject.stature, lay_c, parts=DUCK_PARTS, volumes=DUCK_VOLUMES
+        )
         per_frame = np.min(np.stack(list(cl.values())), axis=0)
         i = int(np.argmin(per_frame))
         return float(per_frame[i]), i
@@ -313,9 +366,48 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
                     lo = mid
             lam_t = np.maximum(lam_t, hi * bump)
             bumps.append((float(t[i]), hi))
-    for _ in range(4):
-        solve_feet(t, plan, ducked(lam_t), feet, {s: tr[f"yaw_{s}"] for s in "lr"},
-                   {s: tr[f"pitch_{s}"] for s in "lr"})
+
+    def feet_pass(n: int) -> None:
+        for _ in range(n):
+            solve_feet(
+                t,
+                plan,
+                ducked(lam_t),
+                feet,
+                {s: tr[f"yaw_{s}"] for s in "lr"},
+                {s: tr[f"pitch_{s}"] for s in "lr"},
+            )
+
+    feet_pass(4)
+    # legs over the sill: where a swinging leg (thigh, shank, foot) comes within LEG_MARGIN of the
+    # sill, lift that foot's path there (smoothly) and let the knee rise with it
+    toe_base = {s: tr[f"toe_{s}"].copy() for s in "lr"}
+    pole_base = {s: tr[f"poleup_{s}"].copy() for s in "lr"}
+    lift = {s: np.zeros_like(t) for s in "lr"}
+    for _ in range(5):
+        r_, l_, _ = ducked(lam_t)
+        pos_ = _positions(rig, r_, l_)
+        changed = False
+        for s in "lr":
+            cl = body.clearances(
+                pos_,
+                subject.stature,
+                lay_c,
+                parts=("sill",),
+                volumes=(f"thigh_{s}", f"shank_{s}", f"foot_{s}"),
+            )
+            c_s = np.min(np.stack(list(cl.values())), axis=0)
+            swing = 1.0 - feet["planted"][s]
+            need = np.clip(LEG_MARGIN - c_s, 0.0, None) * (swing > 0.02)
+            if need.max() <= 1e-4:
+                continue
+            changed = True
+            lift[s] = lift[s] + _smooth(1.5 * need, FPS, 0.08) / np.maximum(swing, 0.3) * swing
+            tr[f"toe_{s}"] = toe_base[s] + np.outer(lift[s], [0.0, 0.0, 1.0])
+            tr[f"poleup_{s}"] = pole_base[s] + 0.5 * lift[s]
+        if not changed:
+            break
+        feet_pass(2)
     if strict and worst(lam_t)[0] < margin - 1e-4:
         raise RuntimeError(f"{layout.name}/{strategy}/{subject.id}/{trial}: cannot duck under the roof rail")
     lam = float(lam_t.max())
@@ -326,16 +418,25 @@ def generate_clip(layout: Layout, strategy: str, subject: Subject | str, trial: 
     channels = to_channels(rig, root, local)
     fk = channels_fk(rig, channels)
     positions = np.stack([fk[j] if j != "head_top" else fk["head/end"] for j in JOINTS], axis=1)
-    motion = Motion(positions=positions, fps=float(FPS), name=f"{layout.name}_{strategy}_{subject.id}_t{trial}")
+    motion = Motion(
+        positions=positions, fps=float(FPS), name=f"{layout.name}_{strategy}_{subject.id}_t{trial}"
+    )
     ev = truth.compute_events(positions, subject.stature, layout, FPS)
     info = dict(plan.info)
-    info.update({"duck_lambda": lam, "duck_neck_deg": float(neck_cap * min(lam, 1.0)),
-                 "duck_trunk_deg": float(4.0 * min(lam, 1.0) + 10.0 * max(lam - 1.0, 0.0)),
-                 "duck_pelvis_drop": float(drop_cap * (0.5 * min(lam, 1.0) + 1.0 * max(lam - 1.0, 0.0))),
-                 "duck_bumps": [[round(tb, 4), round(lb, 4)] for tb, lb in bumps],
-                 "pillar_avoidance": float(side_t.max()), "head_margin": margin,
-                 "max_reach_ratio": float(max(diag["reach_l"].max(), diag["reach_r"].max())),
-                 "arm_pose_deg": arm})
+    info.update(
+        {
+            "duck_lambda": lam,
+            "duck_neck_deg": float(neck_cap * min(lam, 1.0)),
+            "duck_trunk_deg": float(4.0 * min(lam, 1.0) + 10.0 * max(lam - 1.0, 0.0)),
+            "duck_pelvis_drop": float(drop_cap * (0.5 * min(lam, 1.0) + 1.0 * max(lam - 1.0, 0.0))),
+            "duck_bumps": [[round(tb, 4), round(lb, 4)] for tb, lb in bumps],
+            "pillar_avoidance": float(side_t.max()),
+            "sill_lift_m": {s_: float(lift[s_].max()) for s_ in "lr"},
+            "head_margin": margin,
+            "max_reach_ratio": float(max(diag["reach_l"].max(), diag["reach_r"].max())),
+            "arm_pose_deg": arm,
+        }
+    )
     truth_d = {
         "synthetic": True,
         "generator": GENERATOR,
@@ -372,8 +473,9 @@ def _rounded(d):
     return d
 
 
-def generate(layout: Layout, strategy: str, subject: Subject | str, trial: int = 0,
-             seed: int | None = None) -> tuple[Motion, dict]:
+def generate(
+    layout: Layout, strategy: str, subject: Subject | str, trial: int = 0, seed: int | None = None
+) -> tuple[Motion, dict]:
     """One synthetic ingress motion and its ground truth (the sidecar dictionary).
 
     layout: any valid Layout (door on either side); strategy: "A_head_first" or "B_hips_first";

@@ -101,8 +101,14 @@ def frame_from_axes(ex: np.ndarray, ey: np.ndarray, ez: np.ndarray) -> np.ndarra
     return np.stack([ex, ey, ez], axis=-1)
 
 
-def leg_ik(hip: np.ndarray, ankle: np.ndarray, pole: np.ndarray, thigh: float, shank: float,
-           max_reach: float = 0.9995) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def leg_ik(
+    hip: np.ndarray,
+    ankle: np.ndarray,
+    pole: np.ndarray,
+    thigh: float,
+    shank: float,
+    max_reach: float = 0.9995,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Analytic two-link IK.  Returns (thigh world rotation, knee flexion angle (rad), reach ratio).
 
     The knee is a hinge about the thigh's local X axis; it lies in the plane of hip, ankle and

@@ -19,11 +19,11 @@ from .anthropometry import RATIOS, Subject
 
 @dataclass(frozen=True)
 class RigJoint:
-    name: str            # canonical joint
-    bvh: str             # BVH joint name (CMU style)
-    parent: str | None   # canonical parent
+    name: str  # canonical joint
+    bvh: str  # BVH joint name (CMU style)
+    parent: str | None  # canonical parent
     offset: tuple[float, float, float]  # from the parent, world rest frame, metres
-    order: str           # rotation channel order, outermost first
+    order: str  # rotation channel order, outermost first
     end: tuple[float, float, float] | None = None  # End Site offset (metres) or None
 
 
@@ -36,11 +36,24 @@ is the twist about the limb's or trunk's long axis, which stays far from +-90 de
 
 BVH_ORDER: tuple[str, ...] = (
     "pelvis",
-    "hip_l", "knee_l", "ankle_l", "toe_l",
-    "hip_r", "knee_r", "ankle_r", "toe_r",
-    "spine", "chest", "neck", "head",
-    "shoulder_l", "elbow_l", "wrist_l",
-    "shoulder_r", "elbow_r", "wrist_r",
+    "hip_l",
+    "knee_l",
+    "ankle_l",
+    "toe_l",
+    "hip_r",
+    "knee_r",
+    "ankle_r",
+    "toe_r",
+    "spine",
+    "chest",
+    "neck",
+    "head",
+    "shoulder_l",
+    "elbow_l",
+    "wrist_l",
+    "shoulder_r",
+    "elbow_r",
+    "wrist_r",
 )
 """Depth-first order of the BVH hierarchy (head_top is the Head's End Site)."""
 
@@ -54,28 +67,65 @@ def build_rig(subject: Subject) -> dict[str, RigJoint]:
         RigJoint("spine", CMU_NAMES["spine"], "pelvis", (0.0, r["lumbar_back"], r["lumbar"]), JOINT_ORDER),
         RigJoint("chest", CMU_NAMES["chest"], "spine", (0.0, 0.0, r["thoracic"]), JOINT_ORDER),
         RigJoint("neck", CMU_NAMES["neck"], "chest", (0.0, 0.0, r["cervical"]), JOINT_ORDER),
-        RigJoint("head", CMU_NAMES["head"], "neck", (0.0, -1.25 * r["lumbar_back"], r["head_joint"]),
-                 JOINT_ORDER, end=(0.0, 0.0, r["head_top"])),
+        RigJoint(
+            "head",
+            CMU_NAMES["head"],
+            "neck",
+            (0.0, -1.25 * r["lumbar_back"], r["head_joint"]),
+            JOINT_ORDER,
+            end=(0.0, 0.0, r["head_top"]),
+        ),
     ]
     for side, sx in (("l", 1.0), ("r", -1.0)):
         up = "Left" if side == "l" else "Right"
         joints += [
-            RigJoint(f"hip_{side}", CMU_NAMES[f"hip_{side}"], "pelvis", (sx * r["hip_spacing"] / 2, 0.0, 0.0),
-                     JOINT_ORDER),
-            RigJoint(f"knee_{side}", CMU_NAMES[f"knee_{side}"], f"hip_{side}", (0.0, 0.0, -thigh), JOINT_ORDER),
-            RigJoint(f"ankle_{side}", CMU_NAMES[f"ankle_{side}"], f"knee_{side}", (0.0, 0.0, -shank),
-                     JOINT_ORDER),
-            RigJoint(f"toe_{side}", CMU_NAMES[f"toe_{side}"], f"ankle_{side}",
-                     (0.0, -r["toe_forward"], -(r["ankle_height"] - r["toe_height"])), JOINT_ORDER,
-                     end=(0.0, -r["toe_tip"], -r["toe_tip"] * (r["ankle_height"] - r["toe_height"])
-                          / r["toe_forward"])),
-            RigJoint(f"shoulder_{side}", CMU_NAMES[f"shoulder_{side}"], "chest",
-                     (sx * r["shoulder_half"], -r["lumbar_back"], r["cervical"] - r["shoulder_drop"]),
-                     JOINT_ORDER),
-            RigJoint(f"elbow_{side}", CMU_NAMES[f"elbow_{side}"], f"shoulder_{side}", (0.0, 0.0, -r["upper_arm"]),
-                     JOINT_ORDER),
-            RigJoint(f"wrist_{side}", CMU_NAMES[f"wrist_{side}"], f"elbow_{side}", (0.0, 0.0, -r["forearm"]),
-                     JOINT_ORDER, end=(0.0, 0.0, -0.5 * r["hand"])),
+            RigJoint(
+                f"hip_{side}",
+                CMU_NAMES[f"hip_{side}"],
+                "pelvis",
+                (sx * r["hip_spacing"] / 2, 0.0, 0.0),
+                JOINT_ORDER,
+            ),
+            RigJoint(
+                f"knee_{side}", CMU_NAMES[f"knee_{side}"], f"hip_{side}", (0.0, 0.0, -thigh), JOINT_ORDER
+            ),
+            RigJoint(
+                f"ankle_{side}", CMU_NAMES[f"ankle_{side}"], f"knee_{side}", (0.0, 0.0, -shank), JOINT_ORDER
+            ),
+            RigJoint(
+                f"toe_{side}",
+                CMU_NAMES[f"toe_{side}"],
+                f"ankle_{side}",
+                (0.0, -r["toe_forward"], -(r["ankle_height"] - r["toe_height"])),
+                JOINT_ORDER,
+                end=(
+                    0.0,
+                    -r["toe_tip"],
+                    -r["toe_tip"] * (r["ankle_height"] - r["toe_height"]) / r["toe_forward"],
+                ),
+            ),
+            RigJoint(
+                f"shoulder_{side}",
+                CMU_NAMES[f"shoulder_{side}"],
+                "chest",
+                (sx * r["shoulder_half"], -r["lumbar_back"], r["cervical"] - r["shoulder_drop"]),
+                JOINT_ORDER,
+            ),
+            RigJoint(
+                f"elbow_{side}",
+                CMU_NAMES[f"elbow_{side}"],
+                f"shoulder_{side}",
+                (0.0, 0.0, -r["upper_arm"]),
+                JOINT_ORDER,
+            ),
+            RigJoint(
+                f"wrist_{side}",
+                CMU_NAMES[f"wrist_{side}"],
+                f"elbow_{side}",
+                (0.0, 0.0, -r["forearm"]),
+                JOINT_ORDER,
+                end=(0.0, 0.0, -0.5 * r["hand"]),
+            ),
         ]
         del up
     rig = {j.name: j for j in joints}
@@ -83,8 +133,9 @@ def build_rig(subject: Subject) -> dict[str, RigJoint]:
     return rig
 
 
-def forward_kinematics(rig: dict[str, RigJoint], root_pos: np.ndarray, local: dict[str, np.ndarray]
-                       ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+def forward_kinematics(
+    rig: dict[str, RigJoint], root_pos: np.ndarray, local: dict[str, np.ndarray]
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """World positions (F, 3) of every canonical joint (and head_top) and world rotations (F, 3, 3)."""
     pos: dict[str, np.ndarray] = {}
     rot: dict[str, np.ndarray] = {}

@@ -66,8 +66,9 @@ def toe_offset_world(subj: Subject, yaw_deg: float, pitch_deg: float = 0.0) -> n
     return np.array([c * off[0] - s * off[1], s * off[0] + c * off[1], off[2]])
 
 
-def max_pelvis_height(pxy: np.ndarray, phi: float, ankles: list[tuple[str, np.ndarray]], subj: Subject,
-                      k: float) -> float:
+def max_pelvis_height(
+    pxy: np.ndarray, phi: float, ankles: list[tuple[str, np.ndarray]], subj: Subject, k: float
+) -> float:
     """Highest pelvis so that every listed (side, ankle) is within reach ratio k."""
     half = RATIOS["hip_spacing"] * subj.stature / 2
     z = np.inf
@@ -89,8 +90,9 @@ def reach_ratio(p: np.ndarray, phi: float, side: str, ankle: np.ndarray, subj: S
     return float(np.linalg.norm(hip - ankle) / subj.leg)
 
 
-def feasible_pelvis(p: np.ndarray, phi: float, ankles: list[tuple[str, np.ndarray]], subj: Subject,
-                    k: float) -> np.ndarray:
+def feasible_pelvis(
+    p: np.ndarray, phi: float, ankles: list[tuple[str, np.ndarray]], subj: Subject, k: float
+) -> np.ndarray:
     """The pelvis position nearest to p (by alternating projections) from which every listed
     planted ankle is within reach ratio k."""
     half = RATIOS["hip_spacing"] * subj.stature / 2
@@ -126,8 +128,13 @@ def _seated_end(lay: Layout, subj: Subject, rng: np.random.Generator) -> dict:
     h = subj.stature
     sx, sy, sz = lay.seat_centre
     yaw_end = 180.0 + 2.0 * rng.standard_normal()
-    p_end = np.array([sx + 0.035 + 0.01 * rng.standard_normal(), sy + 0.012 * rng.standard_normal(),
-                      sz + RATIOS["seated_hip"] * h])
+    p_end = np.array(
+        [
+            sx + 0.035 + 0.01 * rng.standard_normal(),
+            sy + 0.012 * rng.standard_normal(),
+            sz + RATIOS["seated_hip"] * h,
+        ]
+    )
     fd = st.foot_forward * subj.leg * (1.0 + 0.03 * rng.standard_normal())
     half = 0.5 * RATIOS["hip_spacing"] * h + 0.03 + 0.01 * rng.standard_normal()
     fwd, rgt = heading(yaw_end), right_of(yaw_end)
@@ -143,7 +150,7 @@ def _seated_end(lay: Layout, subj: Subject, rng: np.random.Generator) -> dict:
 
 
 def minimum_jerk(tau: np.ndarray) -> np.ndarray:
-    """Minimum-jerk time law 10 t^3 - 15 t^4 + 6 t^5 on [0, 1] (zero velocity and acceleration at both ends)."""
+    """Minimum-jerk time law 10 t^3 - 15 t^4 + 6 t^5 on [0, 1]: zero velocity and acceleration at the ends."""
     x = np.clip(tau, 0.0, 1.0)
     return x**3 * (10.0 - 15.0 * x + 6.0 * x**2)
 
@@ -152,7 +159,9 @@ class SwingTrack:
     """A foot's ball (toe joint) position, heading or pitch over the whole clip: planted, then one
     swing along a smooth path through via points, timed by the minimum-jerk law, then planted."""
 
-    def __init__(self, t_off: float, t_land: float, knots: list[float], values: list, before=None, after=None):
+    def __init__(
+        self, t_off: float, t_land: float, knots: list[float], values: list, before=None, after=None
+    ):
         from scipy.interpolate import PchipInterpolator
 
         self.t_off, self.t_land = t_off, t_land
@@ -171,9 +180,22 @@ class SwingTrack:
         return out
 
 
-def _swing_keys(lay: Layout, subj: Subject, toe0: np.ndarray, yaw0: float, toe1: np.ndarray, yaw1: float,
-                t_hr: float, t_off: float, t_land: float, lift_pitch: float, clear: float,
-                rng: np.random.Generator, pivot: tuple[float, float, float, float] | None = None) -> dict:
+def _swing_keys(
+    lay: Layout,
+    subj: Subject,
+    toe0: np.ndarray,
+    yaw0: float,
+    toe1: np.ndarray,
+    yaw1: float,
+    t_hr: float,
+    t_off: float,
+    t_land: float,
+    lift_pitch: float,
+    clear: float,
+    rng: np.random.Generator,
+    pivot: tuple[float, float, float, float] | None = None,
+    frac: tuple[float, float] = (0.4, 0.72),
+) -> dict:
     """One foot: planted (heel rising from t_hr), one swing over the sill, planted on the floor.
 
     The ball of the foot follows a path through via points (lift, before the sill's outer edge, over
@@ -183,11 +205,11 @@ def _swing_keys(lay: Layout, subj: Subject, toe0: np.ndarray, yaw0: float, toe1:
     """
     z_over = lay.sill_height + clear
     lift = toe0 + np.array([0.0, 0.0, 0.02])
-    pre = np.array([toe0[0] + 0.4 * (toe1[0] - toe0[0]), -0.04, z_over])
-    apex = np.array([toe0[0] + 0.72 * (toe1[0] - toe0[0]), lay.sill_width + 0.11, z_over + 0.01])
-    lim = 0.5 * lay.door_width - 0.12  # keep the foot clear of the pillars
+    pre = np.array([toe0[0] + frac[0] * (toe1[0] - toe0[0]), -0.04, z_over])
+    apex = np.array([toe0[0] + frac[1] * (toe1[0] - toe0[0]), lay.sill_width + 0.11, z_over + 0.01])
+    lim = 0.5 * lay.door_width - 0.17  # keep the foot (and its toes) clear of the pillars
     pre[0] = np.clip(pre[0], -lim, lim)
-    apex[0] = np.clip(apex[0], -lim - 0.1, lim + 0.1)
+    apex[0] = np.clip(apex[0], -lim - 0.05, lim + 0.05)
     above = toe1 + np.array([0.0, 0.0, 0.035 + 0.005 * rng.standard_normal()])
     pts = [toe0, lift, pre, apex, above, toe1]
     seg = [float(np.linalg.norm(b - a)) for a, b in zip(pts[:-1], pts[1:])]
@@ -197,24 +219,46 @@ def _swing_keys(lay: Layout, subj: Subject, toe0: np.ndarray, yaw0: float, toe1:
     if pivot is not None:  # after landing the foot pivots on its ball (heel slightly raised) to a new heading
         p0, p1, dyaw, heel_up = pivot
 
-        def yaw_after(tt, p0=p0, p1=p1, dyaw=dyaw):
-            return dyaw * minimum_jerk((tt - p0) / (p1 - p0))
+        q = 0.3 * (p1 - p0)  # the heel is up (ankle > 1 cm above flat) before the foot turns and after
 
-        def pitch_after(tt, p0=p0, p1=p1, heel_up=heel_up):
-            x = np.clip((tt - p0) / (p1 - p0), 0.0, 1.0)
-            return heel_up * np.sin(np.pi * x) ** 2
+        def yaw_after(tt, p0=p0, p1=p1, dyaw=dyaw, q=q):
+            return dyaw * minimum_jerk((tt - (p0 + q)) / (p1 - p0 - 2 * q))
 
-    yaw = SwingTrack(t_off, t_land, [0.0, u[2], u[3], u[4], 1.0], [yaw0, yaw0, 0.5 * (yaw0 + yaw1), yaw1, yaw1],
-                     after=yaw_after)
+        def pitch_after(tt, p0=p0, p1=p1, heel_up=heel_up, q=q):
+            up = minimum_jerk((tt - p0) / q)
+            down = minimum_jerk((p1 - tt) / q)
+            return heel_up * up * down
+
+    yaw = SwingTrack(
+        t_off,
+        t_land,
+        [0.0, u[2], u[3], u[4], 1.0],
+        [yaw0, yaw0, 0.5 * (yaw0 + yaw1), yaw1, yaw1],
+        after=yaw_after,
+    )
     heel = PchipRamp(t_hr, t_off, 0.0, lift_pitch)
-    pitch = SwingTrack(t_off, t_land, [0.0, u[2], u[3], u[4], 1.0], [lift_pitch, -4.0, -6.0, 0.0, 0.0],
-                       before=heel, after=pitch_after)
+    pitch = SwingTrack(
+        t_off,
+        t_land,
+        [0.0, u[2], u[3], u[4], 1.0],
+        [lift_pitch, -4.0, -6.0, 0.0, 0.0],
+        before=heel,
+        after=pitch_after,
+    )
     s_of = lambda uu: float(uu)  # noqa: E731
-    return {"toe": toe, "yaw": yaw, "pitch": pitch,
-            "times": {"hr": t_hr, "off": t_off, "land": t_land,
-                      "pre": t_off + _time_at(s_of(u[2]), t_off, t_land),
-                      "apex": t_off + _time_at(s_of(u[3]), t_off, t_land),
-                      "above": t_off + _time_at(s_of(u[4]), t_off, t_land)}}
+    return {
+        "toe": toe,
+        "yaw": yaw,
+        "pitch": pitch,
+        "times": {
+            "hr": t_hr,
+            "off": t_off,
+            "land": t_land,
+            "pre": t_off + _time_at(s_of(u[2]), t_off, t_land),
+            "apex": t_off + _time_at(s_of(u[3]), t_off, t_land),
+            "above": t_off + _time_at(s_of(u[4]), t_off, t_land),
+        },
+    }
 
 
 class PchipRamp:
@@ -240,7 +284,7 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     h = subj.stature
     ha = RATIOS["ankle_height"] * h
     tau = st.tempo * (1.0 + 0.06 * rng.standard_normal())
-    T = _Clock(tau, rng)
+    T = _Clock(tau, rng)  # noqa: N806
     sx, sy, sz = lay.seat_centre
     seat_hip = sz + RATIOS["seated_hip"] * h
     end = _seated_end(lay, subj, rng)
@@ -271,7 +315,7 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
         toe0[s][2] = RATIOS["toe_height"] * h
 
     # times (nominal seconds, scaled by tempo)
-    t_hr1, t_off1, t_apex1, t_land1 = T(0.40), T(0.62), T(1.00), T(1.45)
+    t_hr1, t_off1, t_land1 = T(0.40), T(0.62), T(1.45)
     t_bent, t_hc = T(1.15), T(1.50)
     t_h1, t_off2 = T(1.85), T(2.05)
     t_land2 = T(2.90)
@@ -297,7 +341,7 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     x_duck = sx + (0.17 + 0.02 * rng.standard_normal()) * k
     p_bent = np.array([x_duck, ys + 0.04 * k, p0[2] - 0.4 * squat])
     above1 = land1 + np.array([0.0, 0.0, 0.04])
-    p_bent = feasible_pelvis(p_bent, phi_bent, [("l", ankle0["l"]), ("r", above1)], subj, 0.97)
+    p_bent = feasible_pelvis(p_bent, phi_bent, [("l", ankle0["l"]), ("r", above1), ("r", land1)], subj, 0.95)
     p_hc = np.array([x_duck - 0.02 * k, -0.16 * k + 0.015 * rng.standard_normal(), p0[2] - squat])
     p_hc = feasible_pelvis(p_hc, phi_bent + 3, both, subj, 0.955)
     phi_h1 = phi_bent + 0.25 * dphi
@@ -315,41 +359,141 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     yaw_l1 = 0.5 * (away + end["yaw_end"]) - st.toe_out
     end["foot_yaw"]["r"] = yaw_l1
     end["toe"]["r"] = land1 + toe_offset_world(subj, yaw_l1)
-    pivot_r = (t_off2, t_settle, yaw_seated - yaw_l1, 8.0)
+    pivot_r = (t_off2, t_settle, yaw_seated - yaw_l1, 12.0)
     phi_touch = phi_bent + 0.85 * dphi
-    pelvis = [(0.0, p0), (T(0.15), p0), (t_off1, p_shift), (t_bent, p_bent), (t_hc, p_hc), (t_h1, ph),
-              (t_off2, po2), (t_ap2, p_ap2), (t_touch, pt), (t_settle, end["p_end"]), (t_end, end["p_end"])]
+    pelvis = [
+        (0.0, p0),
+        (T(0.15), p0),
+        (t_off1, p_shift),
+        (t_bent, p_bent),
+        (t_hc, p_hc),
+        (t_h1, ph),
+        (t_off2, po2),
+        (t_ap2, p_ap2),
+        (t_touch, pt),
+        (t_settle, end["p_end"]),
+        (t_end, end["p_end"]),
+    ]
     t_turn = T(0.85)
-    yaw = [(0.0, phi0), (t_off1, phi0 + 0.3 * (phi_bent - phi0)), (t_turn, phi_bent - 2.0), (t_bent, phi_bent),
-           (t_hc, phi_bent + 3), (t_h1, phi_h1),
-           (t_off2, phi_off2), (t_touch, phi_touch), (t_settle, end["yaw_end"]), (t_end, end["yaw_end"])]
+    yaw = [
+        (0.0, phi0),
+        (t_off1, phi0 + 0.3 * (phi_bent - phi0)),
+        (t_turn, phi_bent - 2.0),
+        (t_bent, phi_bent),
+        (t_hc, phi_bent + 3),
+        (t_h1, phi_h1),
+        (t_off2, phi_off2),
+        (t_touch, phi_touch),
+        (t_settle, end["yaw_end"]),
+        (t_end, end["yaw_end"]),
+    ]
     lean_max = st.trunk_lean * (1.0 + 0.08 * rng.standard_normal())
     side_bend = 10.0 + 3.0 * rng.standard_normal()
-    bend = [(0.0, 0.0), (t_off1, 0.0), (t_bent, 0.6 * side_bend), (t_hc, side_bend), (t_h1, side_bend),
-            (t_touch, 0.0), (t_end, 0.0)]
-    lean = [(0.0, 0.0), (T(0.2), 0.0), (t_off1, 0.1 * lean_max), (t_turn, 0.5 * lean_max), (t_bent, 0.9 * lean_max),
-            (t_hc, lean_max), (t_h1, lean_max), (t_off2, 0.6 * lean_max), (t_ap2, 0.2 * lean_max),
-            (t_touch, 0.1 * lean_max), (t_up, -8.0), (t_end, -8.0)]
-    tilt = [(0.0, 0.0), (t_h1, 0.0), (t_off2, -6.0), (t_ap2, -18.0), (t_touch, -16.0), (t_up, -14.0), (t_end, -14.0)]
+    bend = [
+        (0.0, 0.0),
+        (t_off1, 0.0),
+        (t_bent, 0.6 * side_bend),
+        (t_hc, side_bend),
+        (t_h1, side_bend),
+        (t_touch, 0.0),
+        (t_end, 0.0),
+    ]
+    lean = [
+        (0.0, 0.0),
+        (T(0.2), 0.0),
+        (t_off1, 0.1 * lean_max),
+        (t_turn, 0.5 * lean_max),
+        (t_bent, 0.9 * lean_max),
+        (t_hc, lean_max),
+        (t_h1, lean_max),
+        (t_off2, 0.6 * lean_max),
+        (t_ap2, 0.2 * lean_max),
+        (t_touch, 0.1 * lean_max),
+        (t_up, -8.0),
+        (t_end, -8.0),
+    ]
+    tilt = [
+        (0.0, 0.0),
+        (t_h1, 0.0),
+        (t_off2, -6.0),
+        (t_ap2, -18.0),
+        (t_touch, -16.0),
+        (t_up, -14.0),
+        (t_end, -14.0),
+    ]
     neck = st.neck_flex * (1.0 + 0.1 * rng.standard_normal())
-    necks = [(0.0, 2.0), (T(0.2), 2.0), (t_off1, 0.5 * neck), (t_bent, neck), (t_off2, neck), (t_touch, 0.6 * neck),
-             (t_up, 6.0), (t_end, 6.0)]
+    necks = [
+        (0.0, 2.0),
+        (T(0.2), 2.0),
+        (t_off1, 0.5 * neck),
+        (t_bent, neck),
+        (t_off2, neck),
+        (t_touch, 0.6 * neck),
+        (t_up, 6.0),
+        (t_end, 6.0),
+    ]
     twist = [(0.0, 0.0), (t_bent, -6.0), (t_hc, -8.0), (t_touch, -3.0), (t_up, 0.0), (t_end, 0.0)]
     clear = 0.05 + 0.5 * st.knee_lift + 0.006 * rng.standard_normal()
-    foot_r = _swing_keys(lay, subj, toe0["r"], yaw0["r"], end["toe"]["r"], end["foot_yaw"]["r"],
-                         t_hr1, t_off1, t_land1, 22.0, clear, rng, pivot=pivot_r)
-    foot_l = _swing_keys(lay, subj, toe0["l"], yaw0["l"], end["toe"]["l"], end["foot_yaw"]["l"],
-                         t_hr2, t_off2, t_land2, 18.0, clear, rng)
-    keys = {"pelvis": pelvis, "yaw": yaw, "lean": lean, "tilt": tilt, "neck": necks, "twist": twist,
-            "bend": bend}
+    foot_r = _swing_keys(
+        lay,
+        subj,
+        toe0["r"],
+        yaw0["r"],
+        end["toe"]["r"],
+        end["foot_yaw"]["r"],
+        t_hr1,
+        t_off1,
+        t_land1,
+        22.0,
+        clear,
+        rng,
+        pivot=pivot_r,
+    )
+    foot_l = _swing_keys(
+        lay,
+        subj,
+        toe0["l"],
+        yaw0["l"],
+        end["toe"]["l"],
+        end["foot_yaw"]["l"],
+        t_hr2,
+        t_off2,
+        t_land2,
+        18.0,
+        clear,
+        rng,
+    )
+    keys = {
+        "pelvis": pelvis,
+        "yaw": yaw,
+        "lean": lean,
+        "tilt": tilt,
+        "neck": necks,
+        "twist": twist,
+        "bend": bend,
+    }
     for s, fk in (("r", foot_r), ("l", foot_l)):
         keys[f"toe_{s}"] = fk["toe"]
         keys[f"yaw_{s}"] = fk["yaw"]
         keys[f"pitch_{s}"] = fk["pitch"]
         tt = fk["times"]
-        keys[f"poleup_{s}"] = [(0.0, 0.0), (tt["hr"], 0.0), (tt["apex"], 0.05), (tt["land"], 0.05), (t_end, 0.05)]
-    info = {"tempo": tau, "start_heading_deg": phi0, "stance_width": w, "stance_y": ys, "lean_max_deg": lean_max,
-            "neck_flex_deg": neck, "sill_clearance": clear, "squat": squat}
+        keys[f"poleup_{s}"] = [
+            (0.0, 0.0),
+            (tt["hr"], 0.0),
+            (tt["apex"], 0.05),
+            (tt["land"], 0.05),
+            (t_end, 0.05),
+        ]
+    info = {
+        "tempo": tau,
+        "start_heading_deg": phi0,
+        "stance_width": w,
+        "stance_y": ys,
+        "lean_max_deg": lean_max,
+        "neck_flex_deg": neck,
+        "sill_clearance": clear,
+        "squat": squat,
+    }
     info["drop_window"] = (t_land1, t_h1 + 0.2 * tau)
     info["swing"] = {"r": (t_off1, t_land1), "l": (t_off2, t_land2)}
     return Plan("A_head_first", t_end, keys, (t_off1, t_h1), info)
@@ -361,7 +505,7 @@ def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     ha = RATIOS["ankle_height"] * h
     k = subj.leg / 0.8575
     tau = st.tempo * (1.0 + 0.06 * rng.standard_normal())
-    T = _Clock(tau, rng)
+    T = _Clock(tau, rng)  # noqa: N806
     end = _seated_end(lay, subj, rng)
     sx, sy, sz = lay.seat_centre
     seat_hip = sz + RATIOS["seated_hip"] * h
@@ -382,15 +526,20 @@ def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     for s in "lr":
         toe0[s][2] = RATIOS["toe_height"] * h
     # the hips touch down on the front of the cushion
-    pt = np.array([0.5 * (ankle0["l"][0] + ankle0["r"][0]) + 0.05 * k, lay.sill_width + 0.09 + 0.01 * rng.standard_normal(),
-                   seat_hip])
+    pt = np.array(
+        [
+            0.5 * (ankle0["l"][0] + ankle0["r"][0]) + 0.05 * k,
+            lay.sill_width + 0.09 + 0.01 * rng.standard_normal(),
+            seat_hip,
+        ]
+    )
     pt = feasible_pelvis(pt, phi_sit, [("l", ankle0["l"]), ("r", ankle0["r"])], subj, 0.95)
     pt[2] = seat_hip
 
     t_turn, t_mid, t_touch = T(0.30), T(0.95), T(1.50)
     lead = st.lead_foot_b if rng.random() > 0.2 else ("l" if st.lead_foot_b == "r" else "r")
     trail = "l" if lead == "r" else "r"
-    t_off = {lead: T(1.74)}
+    t_off = {lead: t_touch + tau * (0.10 + 0.02 * rng.standard_normal())}
     t_off[trail] = t_off[lead] + tau * (0.14 + 0.05 * abs(rng.standard_normal()))
     swing = tau * (0.80 + 0.04 * rng.standard_normal())
     t_land = {s: t_off[s] + swing for s in "lr"}
@@ -402,35 +551,92 @@ def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     phi_mid = phi0 + 0.75 * (phi_sit - phi0)
     pm = np.array([0.5 * (p0[0] + pt[0]), 0.0, 0.5 * (p0[2] + pt[2]) + 0.04])
     pm = feasible_pelvis(pm, phi_mid, [("l", ankle0["l"]), ("r", ankle0["r"])], subj, 0.96)
-    pelvis = [(0.0, p0), (t_turn, p0 - 0.01 * f0), (t_mid, pm), (t_touch, pt), (t_off[lead], pt),
-              (t_settle, end["p_end"]), (t_end, end["p_end"])]
-    yaw = [(0.0, phi0), (t_turn, phi0 + 5.0), (t_mid, phi_mid), (t_touch, phi_sit), (t_off[lead], phi_sit - 3.0),
-           (t_settle, end["yaw_end"]), (t_end, end["yaw_end"])]
+    pelvis = [
+        (0.0, p0),
+        (t_turn, p0 - 0.01 * f0),
+        (t_mid, pm),
+        (t_touch, pt),
+        (t_off[lead], pt),
+        (t_settle, end["p_end"]),
+        (t_end, end["p_end"]),
+    ]
+    yaw = [
+        (0.0, phi0),
+        (t_turn, phi0 + 5.0),
+        (t_mid, phi_mid),
+        (t_touch, phi_sit),
+        (t_off[lead], phi_sit - 3.0),
+        (t_settle, end["yaw_end"]),
+        (t_end, end["yaw_end"]),
+    ]
     lean_max = st.trunk_lean_b * (1.0 + 0.08 * rng.standard_normal())
     # sitting down the trunk leans forward; once seated the pelvis rolls back and the back rounds
     # (slumped), which keeps the head low and forward while the hips flex to lift the legs
-    lean = [(0.0, 0.0), (t_turn, 0.05 * lean_max), (t_mid, 0.6 * lean_max), (t_touch, lean_max),
-            (t_off[trail], lean_max), (t_settle, 0.6 * lean_max), (t_up, -8.0), (t_end, -8.0)]
-    tilt = [(0.0, 0.0), (t_mid, 0.0), (t_touch, -8.0), (t_off[lead], -20.0), (t_settle, -22.0), (t_up, -14.0),
-            (t_end, -14.0)]
+    lean = [
+        (0.0, 0.0),
+        (t_turn, 0.05 * lean_max),
+        (t_mid, 0.6 * lean_max),
+        (t_touch, lean_max),
+        (t_off[trail], lean_max),
+        (t_settle, 0.6 * lean_max),
+        (t_up, -8.0),
+        (t_end, -8.0),
+    ]
+    tilt = [
+        (0.0, 0.0),
+        (t_mid, 0.0),
+        (t_touch, -8.0),
+        (t_off[lead], -24.0),
+        (t_settle, -26.0),
+        (t_up, -14.0),
+        (t_end, -14.0),
+    ]
     neck = st.neck_flex * (1.0 + 0.1 * rng.standard_normal())
     necks = [(0.0, 2.0), (t_turn, 2.0), (t_touch, neck), (t_settle, neck), (t_up, 6.0), (t_end, 6.0)]
     twist = [(0.0, 0.0), (t_touch, -6.0), (t_settle, 0.0), (t_end, 0.0)]
     clear = 0.08 + 0.5 * st.knee_lift + 0.006 * rng.standard_normal()
     keys = {"pelvis": pelvis, "yaw": yaw, "lean": lean, "tilt": tilt, "neck": necks, "twist": twist}
     for s in "lr":
-        fk = _swing_keys(lay, subj, toe0[s], yaw0[s], end["toe"][s], end["foot_yaw"][s],
-                         t_off[s] - T(0.22), t_off[s], t_land[s], 14.0, clear, rng)
+        fk = _swing_keys(
+            lay,
+            subj,
+            toe0[s],
+            yaw0[s],
+            end["toe"][s],
+            end["foot_yaw"][s],
+            t_off[s] - T(0.22),
+            t_off[s],
+            t_land[s],
+            14.0,
+            clear,
+            rng,
+            frac=(0.6, 0.85),
+        )
         keys[f"toe_{s}"] = fk["toe"]
         keys[f"yaw_{s}"] = fk["yaw"]
         keys[f"pitch_{s}"] = fk["pitch"]
         tt = fk["times"]
-        keys[f"poleup_{s}"] = [(0.0, 0.0), (t_mid, 0.0), (tt["off"], 0.1), (tt["apex"], 0.15), (tt["land"], 0.1),
-                               (t_end, 0.1)]
-    info = {"tempo": tau, "start_heading_deg": phi0, "sit_heading_deg": phi_sit, "stance_width": w,
-            "stance_y": float(centre[1] - ha * 0), "lean_max_deg": lean_max, "neck_flex_deg": neck,
-            "sill_clearance": clear, "lead_foot": lead, "duck_drop": 0.0,
-            "swing": {s: (t_off[s], t_land[s]) for s in "lr"}}
+        keys[f"poleup_{s}"] = [
+            (0.0, 0.0),
+            (t_mid, 0.0),
+            (tt["off"], 0.1),
+            (tt["apex"], 0.15),
+            (tt["land"], 0.1),
+            (t_end, 0.1),
+        ]
+    info = {
+        "tempo": tau,
+        "start_heading_deg": phi0,
+        "sit_heading_deg": phi_sit,
+        "stance_width": w,
+        "stance_y": float(centre[1] - ha * 0),
+        "lean_max_deg": lean_max,
+        "neck_flex_deg": neck,
+        "sill_clearance": clear,
+        "lead_foot": lead,
+        "duck_drop": 0.0,
+        "swing": {s: (t_off[s], t_land[s]) for s in "lr"},
+    }
     return Plan("B_hips_first", t_end, keys, (t_touch - 0.2 * tau, t_settle + 0.2 * tau), info)
 
 

@@ -48,7 +48,9 @@ def velocity(p: np.ndarray, fps: float) -> np.ndarray:
 
 def foot_low(positions: np.ndarray, side: str, stature: float) -> np.ndarray:
     ankle, toe = _j(positions, f"ankle_{side}"), _j(positions, f"toe_{side}")
-    return np.minimum(ankle[:, 2] - RATIOS["ankle_height"] * stature, toe[:, 2] - RATIOS["toe_height"] * stature)
+    return np.minimum(
+        ankle[:, 2] - RATIOS["ankle_height"] * stature, toe[:, 2] - RATIOS["toe_height"] * stature
+    )
 
 
 def foot_speed(positions: np.ndarray, side: str, fps: float) -> np.ndarray:
@@ -62,8 +64,9 @@ def _first(mask: np.ndarray, start: int = 0) -> int | None:
     return int(idx[0]) + start if idx.size else None
 
 
-def foot_events(positions: np.ndarray, side: str, stature: float, layout: Layout, fps: float
-                ) -> tuple[int | None, int | None, int | None]:
+def foot_events(
+    positions: np.ndarray, side: str, stature: float, layout: Layout, fps: float
+) -> tuple[int | None, int | None, int | None]:
     """(off, ankle_cross, land) frames of one foot (None if it does not happen)."""
     low = foot_low(positions, side, stature)
     off = _first(low > LIFT_HEIGHT)
@@ -73,8 +76,12 @@ def foot_events(positions: np.ndarray, side: str, stature: float, layout: Layout
     land = None
     if off is not None:
         speed = foot_speed(positions, side, fps)
-        ok = ((low <= layout.floor_height + LAND_HEIGHT) & (speed <= LAND_SPEED)
-              & (ankle[:, 1] >= layout.sill_width) & (toe[:, 1] >= layout.sill_width))
+        ok = (
+            (low <= layout.floor_height + LAND_HEIGHT)
+            & (speed <= LAND_SPEED)
+            & (ankle[:, 1] >= layout.sill_width)
+            & (toe[:, 1] >= layout.sill_width)
+        )
         land = _first(ok, off)
     return off, cross, land
 
@@ -102,13 +109,22 @@ def compute_events(positions: np.ndarray, stature: float, layout: Layout, fps: f
     h1 = "l" if hips["l"] < hips["r"] else "r"
     h2 = "r" if h1 == "l" else "l"
     events = {
-        "foot1_off": feet[first][0], "ankle1_cross": feet[first][1], "foot1_land": feet[first][2],
-        "hip1_cross": hips[h1], "hip2_cross": hips[h2],
-        "foot2_off": feet[second][0], "ankle2_cross": feet[second][1], "foot2_land": feet[second][2],
+        "foot1_off": feet[first][0],
+        "ankle1_cross": feet[first][1],
+        "foot1_land": feet[first][2],
+        "hip1_cross": hips[h1],
+        "hip2_cross": hips[h2],
+        "foot2_off": feet[second][0],
+        "ankle2_cross": feet[second][1],
+        "foot2_land": feet[second][2],
     }
     assert tuple(events) == EVENTS
     head = crossing(positions, "head")
     if head is None:
         raise ValueError("the head never crosses the door plane")
-    return {"events": {k: int(v) for k, v in events.items()}, "first_foot": first, "first_hip": h1,
-            "head_cross": int(head)}
+    return {
+        "events": {k: int(v) for k, v in events.items()},
+        "first_foot": first,
+        "first_hip": h1,
+        "head_cross": int(head),
+    }
