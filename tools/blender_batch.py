@@ -1,7 +1,8 @@
 """Run the batch interface inside Blender:  blender -b --python tools/blender_batch.py -- COMMAND ...
 
 Same commands and behaviour as `python -m ingress_addon COMMAND ...` (see ingress_addon/cli); this
-script only puts the repository on sys.path and passes the arguments after `--`.
+script only puts the repository on sys.path and passes the arguments after `--`.  (It also runs with
+the bpy module: `python tools/blender_batch.py -- COMMAND ...`.)
 """
 
 import os
@@ -14,4 +15,11 @@ if ROOT not in sys.path:
 from ingress_addon.cli import main  # noqa: E402
 
 argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
-sys.exit(main(argv))
+code = main(argv)
+bpy = sys.modules.get("bpy")
+if bpy is not None and not bpy.app.binary_path:
+    # The bpy module (not the Blender program): its teardown can crash or hang, see ingress_addon/__main__.py.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+sys.exit(code)

@@ -1,0 +1,48 @@
+"""The batch demo with the bpy module: one mock-up .blend per preset, readable back in Blender."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import bpy
+import pytest
+
+from ingress_addon.blender import mockup_scene, props
+from ingress_addon.core import layout as lay
+
+REPO = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.usefixtures("addon")
+
+
+@pytest.mark.parametrize("entry", [["-m", "ingress_addon"], [str(REPO / "tools" / "blender_batch.py"), "--"]],
+                         ids=["python -m", "blender_batch.py"])
+def test_demo_writes_a_mockup_blend_per_preset(tmp_path, entry):
+    out = tmp_path / "demo"
+    cmd = [sys.executable, *entry, "demo", "--no-build", "--out", str(out), "--preset", "car2_wagon",
+           "--preset", "car3_sports"]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    report = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    assert sorted(report["mockups"]["files"]) == ["car2_wagon", "car3_sports"]
+    assert report["mockups"]["layouts_mm"]["car2_wagon"]["d"] == 1061.0
+    for name in ("car2_wagon", "car3_sports"):
+        path = out / f"mockup_{name}.blend"
+        assert path.is_file()
+        bpy.ops.wm.open_mainfile(filepath=str(path))
+        scene = bpy.context.scene
+        assert props.layout_from_scene(scene) == lay.preset(name)
+        assert mockup_scene.built_layout(scene) == lay.preset(name).to_dict()
+        assert len(mockup_scene.mockup_objects(scene)) == 9
+        assert scene.camera is not None
+
+
+def test_demo_reports_an_unwritable_output_folder(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    cmd = [sys.executable, "-m", "ingress_addon", "demo", "--no-build", "--out", str(blocker / "demo")]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1
+    assert str(blocker / "demo") in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
