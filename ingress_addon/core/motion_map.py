@@ -63,9 +63,10 @@ MIN_MOTIONS = 3
 DEFAULT_MAX_ITERS = 1000
 MAP_FTOL = 1e-7
 """The fit ends when an iteration improves the objective by less than this, relative (L-BFGS-B
-ftol).  On the 80-clip sample set the map then differs from the fully converged one (ftol 1e-12,
-1707 iterations) by < 0.3 % of its extent and by 0.12 in -log posterior (of 926), in about 300
-iterations instead of 1000 capped ones (see benchmarks/results/map.md)."""
+ftol; the GPLVM's own default, 1e-10, runs into the 1000-iteration cap here).  On the 80-clip
+sample set the map then differs from the fully converged one (ftol 1e-12, ~3000 iterations) by
+about 0.5 % of its extent and by < 0.1 in -log posterior (of ~757), in about 400 iterations;
+benchmarks/bench_map.py measures it again on every run (results/map.md)."""
 IDENTICAL_TOL = 1e-9
 """Two features closer than this times the data's RMS spread count as identical."""
 
@@ -346,8 +347,12 @@ class MotionMap:
         return float(np.clip(1.0 - float(self.variance(np.asarray(point, float))) / self.prior_variance,
                              0.0, 1.0))
 
-    def weights(self, points: Any, smoothing: bool = False) -> np.ndarray:
-        """Blend weights s(r) over the motions (row order = ``ids``), each set summing to 1."""
+    def weights(self, points: Any, smoothing: bool | None = None) -> np.ndarray:
+        """Blend weights s(r) over the motions (row order = ``ids``), each set summing to 1.
+
+        ``smoothing`` None: the GPLVM's recommended kind (see gplvm.GPLVM.weights)."""
+        if smoothing is None:
+            return self.model.weights(points)
         return self.model.weights(points, smoothing=smoothing)
 
     def project(self, features: Any) -> np.ndarray:
@@ -501,9 +506,20 @@ _BLAS_PREFIXES = ("openblas_", "scipy_openblas_")
 _BLAS_SUFFIXES = ("64_", "")
 
 
+_controls_cache: list[tuple[Any, Any]] | None = None
+
+
 def _openblas_controls() -> list[tuple[Any, Any]]:
     """(get_num_threads, set_num_threads) of every OpenBLAS loaded in this process (numpy's and
-    scipy's each bundle one).  Linux only (it reads /proc/self/maps); elsewhere an empty list."""
+    scipy's each bundle one; found once, libraries do not go away).  Linux only (it reads
+    /proc/self/maps); elsewhere an empty list and the thread settings are left alone."""
+    global _controls_cache
+    if _controls_cache is None:
+        _controls_cache = _find_openblas()
+    return _controls_cache
+
+
+def _find_openblas() -> list[tuple[Any, Any]]:
     import ctypes
 
     try:

@@ -203,12 +203,15 @@ def test_stale(trained):
     assert not trained.is_stale({k: int(v) for k, v in current.items()})  # stamps compare as text
 
 
-def test_weights_reproduce_motion_feature(trained):
-    w = trained.weights(trained.latent[4])
+def test_weights(trained):
+    raw = motion_map.build_training_set(synthetic_entries()).features
+    p = trained.latent[4]
+    w = trained.weights(p)  # the GPLVM's default (smoothing): the blend is the posterior mean
     assert w.shape == (12,) and w.sum() == pytest.approx(1.0)
-    u = w @ trained.model.train
-    np.testing.assert_allclose(trained.unscale_features(u),
-                               motion_map.build_training_set(synthetic_entries()).features[4], atol=1e-4)
+    np.testing.assert_allclose(w @ raw, trained.predict(p)[0], atol=1e-9)
+    w0 = trained.weights(p, smoothing=False)  # interpolating: the motion itself at its own point
+    assert w0.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(w0 @ raw, raw[4], atol=1e-4)
 
 
 def test_variance_low_at_motions_high_far_away(trained):
