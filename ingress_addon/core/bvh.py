@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -164,20 +165,31 @@ class BvhClip:
         f, n = self.frames, len(self.joints)
         rot = np.broadcast_to(np.eye(3), (f, n, 3, 3)).copy()
         trans = np.broadcast_to(self.offsets, (f, n, 3)).copy()
+        rot_joints, rot_axes, rot_cols = [], [], []
         for i, joint in enumerate(self.joints):
-            pos_cols, rot_cols = [], []
+            pos_cols, axes, cols = [], [], []
             for k, ch in enumerate(joint.channels):
                 low = ch.lower()
                 if low in _POS_AXES:
                     pos_cols.append((_POS_AXES[low], joint.channel_start + k))
                 elif low in _ROT_AXES:
-                    rot_cols.append((_ROT_AXES[low], joint.channel_start + k))
+                    axes.append(_ROT_AXES[low])
+                    cols.append(joint.channel_start + k)
             if pos_cols:
                 trans[:, i] = 0.0
                 for axis, col in pos_cols:
                     trans[:, i, axis] = self.motion[:, col]
-            for axis, col in rot_cols:
-                rot[:, i] = rot[:, i] @ _axis_rotation(axis, np.radians(self.motion[:, col]))
+            if axes:  # always 3 (parse_bvh refuses partial sets)
+                rot_joints.append(i)
+                rot_axes.append(axes)
+                rot_cols.append(cols)
+        if rot_joints:
+            axes = np.array(rot_axes)  # (R, 3)
+            angles = np.radians(self.motion[:, np.array(rot_cols)])  # (F, R, 3)
+            r = _axis_rotations(axes[:, 0], angles[:, :, 0])
+            r = r @ _axis_rotations(axes[:, 1], angles[:, :, 1])
+            r = r @ _axis_rotations(axes[:, 2], angles[:, :, 2])
+            rot[:, rot_joints] = r
         return rot, trans
 
     def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
@@ -203,22 +215,26 @@ class BvhClip:
         g_rot, g_pos = self.global_transforms()
         if not end_sites or not self.end_site_joints:
             return g_pos.copy()
-        idx = list(self.end_site_joints)
-        ends = np.array([self.joints[i].end_site for i in idx], dtype=float)
-        end_pos = g_pos[:, idx] + np.einsum("fkij,kj->fki", g_rot[:, idx], ends)
-        return np.concatenate([g_pos, end_pos], axis=1)
+        if "points" not in self._cache:
+            idx = list(self.end_site_joints)
+            ends = np.array([self.joints[i].end_site for i in idx], dtype=float)
+            end_pos = g_pos[:, idx] + np.einsum("fkij,kj->fki", g_rot[:, idx], ends)
+            self._cache["points"] = np.concatenate([g_pos, end_pos], axis=1)
+        return self._cache["points"].copy()
 
 
-def _axis_rotation(axis: int, angle: np.ndarray) -> np.ndarray:
-    """(F, 3, 3) rotations by `angle` (radians) about X, Y or Z."""
+def _axis_rotations(axes: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(F, R, 3, 3) rotations by angle[:, r] (radians) about axis axes[r] (0 X, 1 Y, 2 Z)."""
     c, s = np.cos(angle), np.sin(angle)
     m = np.zeros(angle.shape + (3, 3))
-    a, b = [(1, 2), (2, 0), (0, 1)][axis]
-    m[..., axis, axis] = 1.0
-    m[..., a, a] = c
-    m[..., b, b] = c
-    m[..., a, b] = -s
-    m[..., b, a] = s
+    cols = np.arange(len(axes))
+    a = np.array([1, 2, 0])[axes]
+    b = np.array([2, 0, 1])[axes]
+    m[:, cols, axes, axes] = 1.0
+    m[:, cols, a, a] = c
+    m[:, cols, b, b] = c
+    m[:, cols, a, b] = -s
+    m[:, cols, b, a] = s
     return m
 
 
@@ -228,7 +244,8 @@ class _Lines:
     """Non-blank lines split into words, with 1-based line numbers for messages."""
 
     def __init__(self, text: str) -> None:
-        self.items = [(n, line.split()) for n, line in enumerate(text.splitlines(), 1) if line.strip()]
+        self.raw = text.splitlines()
+        self.items = [(n, words) for n, words in enumerate((line.split() for line in self.raw), 1) if words]
         self.pos = 0
 
     def peek(self) -> tuple[int, list[str]] | None:
@@ -438,10 +455,15 @@ def parse_bvh(text: str, path: str = "<string>") -> BvhClip:
                            row_line)
             raise fail(f"frame {k + 1} has {len(row)} values, the hierarchy needs {channel_count}",
                        row_line)
-    try:
-        motion = np.array([w for _, row in rows for w in row], dtype=float)
-    except ValueError:
-        motion = None
+    expected = len(rows) * channel_count
+    with warnings.catch_warnings():  # numpy warns (and stops) at the first token that is not a number
+        warnings.simplefilter("ignore")
+        motion = np.fromstring("\n".join(lines.raw[rows[0][0] - 1:]), sep=" ")
+    if motion.size != expected:
+        try:
+            motion = np.array([w for _, row in rows for w in row], dtype=float)
+        except ValueError:
+            motion = None
     if motion is None or not np.all(np.isfinite(motion)):
         for k, (row_line, row) in enumerate(rows):
             for w in row:

@@ -169,11 +169,17 @@ def _foot_points(clip: BvhClip, mapping: Mapping) -> list[int]:
     return sorted(out)
 
 
+def _poses(clip: BvhClip):
+    """The rest pose, then (only if asked for) the first frame: (P, 3) points with End Sites."""
+    yield clip.rest_positions(end_sites=True)
+    yield clip.world_positions(end_sites=True)[0]
+
+
 def detect_up(clip: BvhClip, mapping: Mapping) -> str:
     """"Y" or "Z": the axis along which the head stands above the feet in the rest pose
     (or, if the rest pose is not upright, in the first frame)."""
-    for pos in (clip.rest_positions(end_sites=True), clip.world_positions(end_sites=True)[0]):
-        names = clip.point_names(end_sites=True)
+    names = clip.point_names(end_sites=True)
+    for pos in _poses(clip):
         head = pos[names.index(mapping.joints["head"])]
         feet = pos[[names.index(mapping.joints[j]) for j in ("ankle_l", "ankle_r")]].mean(axis=0)
         v = head - feet
@@ -188,7 +194,7 @@ def stature_units(clip: BvhClip, mapping: Mapping, up: str) -> float:
     axis = 1 if up.upper() == "Y" else 2
     names = clip.point_names(end_sites=True)
     best = 0.0
-    for pos in (clip.rest_positions(end_sites=True), clip.world_positions(end_sites=True)[0]):
+    for pos in _poses(clip):
         feet = pos[_foot_points(clip, mapping), axis].min()
         if "head_top" in mapping.joints:
             top = pos[names.index(mapping.joints["head_top"]), axis] - feet
