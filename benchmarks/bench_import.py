@@ -37,7 +37,9 @@ def _quiet():
     return contextlib.redirect_stdout(io.StringIO())
 
 
-def baseline(files: list[str]) -> float:
+def baseline(files: list[str], keep_small: bool = False) -> float:
+    """Blender's importer on every file; keep_small: delete each new armature object right away
+    (the scene stays as small as the library's, which reuses one armature per skeleton)."""
     bpy.ops.wm.read_homefile(app_template="")
     t0 = time.perf_counter()
     with _quiet():
@@ -45,6 +47,12 @@ def baseline(files: list[str]) -> float:
             bpy.ops.import_anim.bvh(filepath=path, global_scale=0.01, axis_forward="-Z", axis_up="Y",
                                     rotate_mode="NATIVE", use_fps_scale=False, update_scene_fps=False,
                                     update_scene_duration=False)
+            if keep_small:
+                ob = bpy.context.view_layer.objects.active
+                ob.animation_data.action.use_fake_user = True
+                data = ob.data
+                bpy.data.objects.remove(ob)
+                bpy.data.armatures.remove(data)
     return time.perf_counter() - t0
 
 
@@ -68,11 +76,20 @@ def main() -> int:
     ap.add_argument("--folder", default=str(REPO / "sample_data" / "clips"))
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "import.md"))
     args = ap.parse_args()
-    folder = os.path.abspath(args.folder)
-    files = sorted(os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".bvh"))
-    if not files:
-        print(f"no .bvh files in {folder}", file=sys.stderr)
+    source = os.path.abspath(args.folder)
+    names = sorted(f for f in os.listdir(source) if f.endswith(".bvh"))
+    if not names:
+        print(f"no .bvh files in {source}", file=sys.stderr)
         return 1
+    # work on a private copy: the sample data may be regenerated while the benchmark runs
+    import shutil
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="bench_import_")
+    for name in os.listdir(source):
+        if name.endswith((".bvh", ".json")):
+            shutil.copy2(os.path.join(source, name), folder)
+    files = [os.path.join(folder, f) for f in names]
     import addon_utils
 
     import ingress_addon
@@ -84,23 +101,28 @@ def main() -> int:
     try:
         baseline(files[:2])
         ours(folder)  # warm-up (imports, caches)
-        base_t, our_t, check_t = [], [], []
+        base_t, small_t, our_t, check_t = [], [], [], []
         n = 0
         for run in range(args.runs):
             b = baseline(files)
             o, c, n = ours(folder)
+            s = baseline(files, keep_small=True)
             base_t.append(b)
             our_t.append(o)
             check_t.append(c)
-            print(f"run {run + 1}: Blender importer {b:.3f} s, library {o:.3f} s (core checks {c:.3f} s), "
-                  f"ratio {o / b:.2f}")
+            small_t.append(s)
+            print(f"run {run + 1}: Blender importer {b:.3f} s ({s:.3f} s deleting each armature), "
+                  f"library {o:.3f} s (core checks {c:.3f} s), ratio {o / b:.2f} ({o / s:.2f})")
         bpy.ops.wm.read_homefile(app_template="")
     finally:
         ingress_addon.unregister()
     mb, mo, mc = statistics.median(base_t), statistics.median(our_t), statistics.median(check_t)
+    ms = statistics.median(small_t)
     ratio = mo / mb
+    shutil.rmtree(folder, ignore_errors=True)
     print(f"{len(files)} clips, {frames} frames: Blender importer median {mb:.3f} s, library median "
-          f"{mo:.3f} s (of which core checks {mc:.3f} s): ratio {ratio:.2f} (goal <= 1.5)")
+          f"{mo:.3f} s (of which core checks {mc:.3f} s): ratio {ratio:.2f} (goal <= 1.5); against the "
+          f"importer with each armature deleted ({ms:.3f} s): {mo / ms:.2f}")
     lines = [
         "# Import benchmark: motion library vs Blender's BVH importer alone",
         "",
@@ -119,8 +141,16 @@ def main() -> int:
         + ", ".join(f"{t:.3f}" for t in our_t) + " |",
         f"| of which: core checks (parse, map, units, sidecar, events) | {mc:.3f} | "
         f"{1000 * mc / len(files):.1f} | " + ", ".join(f"{t:.3f}" for t in check_t) + " |",
+        f"| Blender importer, each new armature deleted at once | {ms:.3f} | {1000 * ms / len(files):.1f} | "
+        + ", ".join(f"{t:.3f}" for t in small_t) + " |",
         "",
-        f"**Ratio library / Blender importer: {ratio:.2f}** (goal: at most 1.5).",
+        f"**Ratio library / Blender importer: {ratio:.2f}** (goal: at most 1.5).  Against the importer",
+        f"that keeps the scene as small as the library does (one armature per skeleton): {mo / ms:.2f}.",
+        "",
+        "Blender's importer slows down as armatures pile up in the scene (it walks all objects on every",
+        "import); the library deletes the armature of every file whose skeleton it already has, so its",
+        "scene stays small.  The second ratio removes that advantage: it is the cost of the library's own",
+        "work on top of Blender's importer.",
         "",
         "The library runs the same Blender importer per file; on top of it: the core reading of every",
         "file before anything is created (so a bad file changes nothing), deleting the armature of a",
