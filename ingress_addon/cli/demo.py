@@ -56,8 +56,11 @@ def _add_camera_and_light(bpy, scene) -> None:
     cam_data = bpy.data.cameras.new("Ingress Camera")
     cam_data.lens = 28.0
     cam = bpy.data.objects.new("Ingress Camera", cam_data)
-    cam.location = (2.6, -3.6, 1.6)
-    cam.rotation_euler = (1.30, 0.0, 0.62)
+    from mathutils import Vector
+
+    cam.location = Vector((1.9, -2.9, 1.55))
+    target = Vector((0.0, 0.25, 0.75))  # middle of the door opening, a little inside
+    cam.rotation_euler = (target - cam.location).to_track_quat("-Z", "Y").to_euler()
     scene.collection.objects.link(cam)
     scene.camera = cam
     sun_data = bpy.data.lights.new("Ingress Sun", type="SUN")
