@@ -69,7 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=ROOT / "sample_data")
     ap.add_argument("--only", nargs="*", help="clip names to (re)generate; the index is not rewritten")
-    ap.add_argument("--lenient", action="store_true", help="do not stop on a clip the generator flags")
+    ap.add_argument("--strict", action="store_true",
+                    help="stop when the generator cannot keep a clip's head margin under the roof rail")
+    ap.add_argument("--lenient", action="store_true", help="(default) keep going; kept for compatibility")
     args = ap.parse_args(argv)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -78,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.only:
         want = set(args.only)
         todo = [c for c in todo if clip_name(*c) in want]
-    entries = [write_clip(out, *c, strict=not args.lenient) for c in todo]
+    entries = [write_clip(out, *c, strict=args.strict) for c in todo]
     if not args.only:
         (out / "layouts.json").write_text(dumps({k: v.to_dict() for k, v in PRESETS.items()}), newline="\n")
         index = {
