@@ -52,6 +52,8 @@ from ..core.capture import Capture, CaptureError, list_motion_files, load_captur
 from ..core.events import check_events, detect_events
 from ..core.layout import Layout
 from ..core.skeleton import EVENT_LABELS, EVENTS, JOINTS, Motion
+from ..core.units import Offset
+from ..core.units import placement_matrix as core_placement
 
 MARKER_PATTERN = re.compile(r"^\s*E([1-8])(?![0-9])")
 SKELETON_PROP = "ingress_skeleton"
@@ -328,6 +330,28 @@ def redetect_events(action: bpy.types.Action, layout: Layout | None = None):
         if hasattr(scene, "ingress") and scene.ingress.library.active_action == action:
             sync_markers_from_events(scene)
     return result
+
+
+def motion_offset(action: bpy.types.Action) -> Offset:
+    """The rigid placement correction of a motion (x, y, z metres, yaw degrees)."""
+    data = json.loads(action.ingress.conversion_json or "{}")
+    return Offset.parse(data.get("offset") or None)
+
+
+def set_motion_offset(action: bpy.types.Action, offset, redetect: bool = True):
+    """Change one motion's placement relative to the door (replaces its offset; facing and ground
+    stay as detected) and detect its events again (they depend on the door plane)."""
+    offset = Offset.parse(offset)
+    ing = action.ingress
+    conv = json.loads(ing.conversion_json or "{}")
+    conv["offset"] = [offset.x, offset.y, offset.z, offset.yaw]
+    matrix = core_placement(int(conv.get("facing_turns", 0)), float(conv.get("ground_shift", 0.0)), offset)
+    ing.conversion_json = json.dumps(conv)
+    ing.placement = tuple(matrix.ravel())
+    for scene in bpy.data.scenes:
+        if hasattr(scene, "ingress") and scene.ingress.library.active_action == action and ing.armature:
+            ing.armature.matrix_world = Matrix(matrix.tolist())
+    return redetect_events(action) if redetect else None
 
 
 # Markers --------------------------------------------------------------------------------------------

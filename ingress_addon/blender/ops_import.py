@@ -216,6 +216,40 @@ class INGRESS_OT_sync_events_from_markers(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class INGRESS_OT_set_motion_offset(bpy.types.Operator):
+    """Move the active motion relative to the door (a rigid offset) and detect its events again"""
+
+    bl_idname = "ingress.set_motion_offset"
+    bl_label = "Motion Placement"
+    bl_options = {"REGISTER", "UNDO"}
+
+    offset: FloatVectorProperty(name="Offset", size=3, subtype="TRANSLATION", unit="LENGTH",
+                                description="Translation of the motion (metres)")
+    yaw: FloatProperty(name="Turn", subtype="ANGLE", unit="ROTATION", default=0.0,
+                       description="Rotation of the motion about the vertical axis")
+
+    @classmethod
+    def poll(cls, context):
+        return _active_action(context) is not None
+
+    def invoke(self, context, event):
+        import math
+
+        current = library.motion_offset(_active_action(context))
+        self.offset = (current.x, current.y, current.z)
+        self.yaw = math.radians(current.yaw)
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        import math
+
+        action = _active_action(context)
+        result = library.set_motion_offset(action, (*self.offset, math.degrees(self.yaw)))
+        if result is not None and result.problems:
+            self.report({"WARNING"}, f"{action.name}: {result.problems[0]}")
+        return {"FINISHED"}
+
+
 class INGRESS_OT_remove_motion(bpy.types.Operator):
     """Remove the active motion from the library (its armature too when no other motion uses it)"""
 
@@ -240,5 +274,6 @@ CLASSES = (
     INGRESS_OT_set_active_motion,
     INGRESS_OT_redetect_events,
     INGRESS_OT_sync_events_from_markers,
+    INGRESS_OT_set_motion_offset,
     INGRESS_OT_remove_motion,
 )

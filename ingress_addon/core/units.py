@@ -109,6 +109,12 @@ def _rigid(yaw_deg: float, t) -> np.ndarray:
     return m
 
 
+def placement_matrix(facing_turns: int, ground_shift: float, offset: Offset | None = None) -> np.ndarray:
+    """4x4 placement: quarter turns about Z, then the ground shift, then the rigid offset."""
+    base = _rigid(90.0 * facing_turns, (0.0, 0.0, ground_shift))
+    return (offset or Offset()).matrix() @ base
+
+
 def unit_scale(unit: str | float) -> tuple[str, float]:
     """(name, metres per unit) for a unit name or a number of metres per unit."""
     if isinstance(unit, (int, float)) and not isinstance(unit, bool):
@@ -253,7 +259,7 @@ class Conversion:
     @property
     def placement(self) -> np.ndarray:
         """4x4: Blender armature space (scaled, Z up) -> add-on world (facing, ground, offset)."""
-        return self.offset.matrix() @ _rigid(90.0 * self.facing_turns, (0.0, 0.0, self.ground_shift))
+        return placement_matrix(self.facing_turns, self.ground_shift, self.offset)
 
     @property
     def full_matrix(self) -> np.ndarray:

@@ -417,3 +417,23 @@ def test_a_failure_inside_blender_rolls_everything_back(library, fresh_scene, tm
     assert _counts() == before
     assert rig.animation_data.action == first  # b.bvh had been put on the shared armature: undone
     assert [x.name for x in library.library_actions()] == [first.name]
+
+
+@needs_samples
+def test_per_motion_offset_moves_the_motion_and_its_events(library, fresh_scene):
+    (action,) = library.import_motions(fresh_scene, [str(CLIPS[2])])
+    before = library.event_frames(action)
+    assert library.motion_offset(action).is_zero
+    bpy.ops.ingress.set_motion_offset(offset=(0.0, -0.25, 0.0), yaw=0.0)
+    assert library.motion_offset(action).y == pytest.approx(-0.25)
+    core = load_capture(action.ingress.source_file, offset=(0.0, -0.25, 0.0)).motion
+    assert np.abs(library.motion_positions(action).positions - core.positions).max() < 1e-4
+    ob = action.ingress.armature
+    assert ob.matrix_world.translation.y == pytest.approx(-0.25, abs=1e-6)
+    after = library.event_frames(action)
+    # 25 cm further from the door: the plane is crossed later (the car floor is missed -> flagged)
+    assert after["ankle1_cross"] > before["ankle1_cross"] and after["hip1_cross"] > before["hip1_cross"]
+    marker = next(m for m in fresh_scene.timeline_markers if m.name.startswith("E4"))
+    assert marker.frame == after["hip1_cross"] + 1
+    library.set_motion_offset(action, None)
+    assert library.event_frames(action) == before
