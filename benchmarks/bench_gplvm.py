@@ -194,6 +194,14 @@ def weight_stats(m: GPLVM, y: np.ndarray) -> dict:
     return out
 
 
+def load_avg() -> str:
+    """The machine's load average: the timings are only comparable at similar load."""
+    try:
+        return ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    except OSError:
+        return "unknown"
+
+
 def cpu_name() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -228,6 +236,7 @@ def main() -> None:
     src = "from the environment" if THREADS_FROM_ENV else "set by this script"
     out(f"- BLAS threads: {thr} ({src})")
     out(f"- OPENBLAS_CORETYPE: {os.environ.get('OPENBLAS_CORETYPE', '(not set)')}")
+    out(f"- load average at start (1, 5, 15 min): {load_avg()}")
     out(
         f"- settings: prior precision {PRIOR}, lengthscale fixed at 1, L-BFGS-B m={MAXCOR}, "
         f"ftol={FTOL:g} (GPy bfgs_factor=ftol/eps), gtol={GTOL:g}"
@@ -380,16 +389,17 @@ def main() -> None:
     if ARGS.study:
         out("## Settings study (how the fixed global settings were chosen)")
         out()
-        out("Latent 1-NN LOO errors and final log posterior (not comparable across priors) for")
-        out("the prior precision p, the PCA init scale (first component std 1 = one lengthscale,")
-        out("or the prior's std 1/sqrt(p)), and a free lengthscale.  oil_100: cap 5000;")
+        out("Latent 1-NN LOO errors and iterations for the prior precision p, the PCA init")
+        out("scale (first component std 1 = one lengthscale, or the prior's std 1/sqrt(p)), and")
+        out(f"a free lengthscale.  oil_100: cap {ARGS.cap};")
         out(f"1000 points: cap {ARGS.cap_1000}.  The default is p = 0.01, init std 1, l fixed.")
         out()
         out("| p | init std | lengthscale | oil_100 LOO | oil_100 it | 1000 LOO | 1000 it |")
         out("|---|---|---|---|---|---|---|")
         x100, x1k = pca(y100, 2), pca(y1k, 2)
         x100, x1k = x100 / x100[:, 0].std(), x1k / x1k[:, 0].std()
-        combos = [(p, s, False) for p in (1.0, 0.1, 0.01) for s in ("1", "1/sqrt(p)")]
+        combos = [(1.0, "1", False)]  # for p = 1 both init scales coincide
+        combos += [(p, s, False) for p in (0.1, 0.01) for s in ("1", "1/sqrt(p)")]
         combos.append((1.0, "1", True))
         for p, s, free in combos:
             f = 1.0 if s == "1" else 1.0 / np.sqrt(p)
@@ -407,6 +417,7 @@ def main() -> None:
             out("| " + " | ".join(cells) + " |")
         out()
 
+    out(f"Load average at the end (1, 5, 15 min): {load_avg()}")
     path = Path(ARGS.out) if ARGS.out else ROOT / "benchmarks" / "results" / "gplvm.md"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
