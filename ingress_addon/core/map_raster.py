@@ -175,6 +175,32 @@ def draw_disc(img: np.ndarray, cx: float, cy: float, radius: float, rgb: Sequenc
     view[dist <= radius, :3] = rgb
 
 
+def _disc_stamp(radius: float, width: float = 1.0) -> tuple[np.ndarray, np.ndarray, int]:
+    """Boolean (fill, outline) masks of a disc centred on a pixel, and their half size."""
+    half = int(np.ceil(radius + width))
+    yy, xx = np.mgrid[-half:half + 1, -half:half + 1]
+    dist = np.hypot(xx, yy)
+    fill = dist <= radius
+    return fill, (dist <= radius + width) & ~fill, half
+
+
+def stamp_discs(img: np.ndarray, centres: np.ndarray, colours: Sequence[Sequence[float]], radius: float,
+                outline: Sequence[float] = OUTLINE, width: float = 1.0) -> None:
+    """Many discs at once, each snapped to its nearest pixel (one precomputed mask for all of them);
+    later discs are drawn over earlier ones."""
+    h, w = img.shape[:2]
+    fill, ring, half = _disc_stamp(radius, width)
+    for (cx, cy), rgb in zip(np.rint(centres).astype(int), colours):
+        r0, r1, c0, c1 = cy - half, cy + half + 1, cx - half, cx + half + 1
+        if r1 <= 0 or c1 <= 0 or r0 >= h or c0 >= w:
+            continue
+        mr0, mc0 = max(0, -r0), max(0, -c0)
+        mr1, mc1 = fill.shape[0] - max(0, r1 - h), fill.shape[1] - max(0, c1 - w)
+        view = img[max(r0, 0):min(r1, h), max(c0, 0):min(c1, w), :3]
+        view[ring[mr0:mr1, mc0:mc1]] = outline
+        view[fill[mr0:mr1, mc0:mc1]] = rgb
+
+
 def draw_marker(img: np.ndarray, cx: float, cy: float, radius: float) -> None:
     """The chosen point: white ring with black edges and a short black cross-hair in the middle."""
     got = _patch(img, cx, cy, radius + 2.5)
@@ -294,8 +320,9 @@ def render_map(
     # draw unlabelled first so coloured groups stay on top
     order = sorted(range(len(keys)), key=lambda i: bool(keys[i]))
     sub = rgba[band:]
-    for i in order:
-        draw_disc(sub, pix[i, 0], pix[i, 1] - band, radius, cols.get(keys[i], UNLABELLED))
+    if order:
+        centres = pix[order] - np.array([0.0, band])
+        stamp_discs(sub, centres, [cols.get(keys[i], UNLABELLED) for i in order], radius)
     if point is not None:
         c = frame.to_pixel([point])[0]
         draw_marker(sub, c[0], c[1] - band, radius * 2.0 + 1.0)

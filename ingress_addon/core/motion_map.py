@@ -36,7 +36,8 @@ predictive variance (the shading) are on the same scale for any data set: a vari
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -330,12 +331,14 @@ class MotionMap:
     # ------------------------------------------------------------ queries
     def predict(self, points: Any) -> tuple[np.ndarray, np.ndarray]:
         """Mean raw feature (M, D) and predictive variance (M,) at map points (scaled units)."""
-        mean, var = self.model.predict(points)
+        with single_blas_thread():
+            mean, var = self.model.predict(points)
         return self.unscale_features(mean), var
 
     def variance(self, points: Any) -> np.ndarray | float:
         """Predictive variance at map point(s) (0 = known here; about ``prior_variance`` = no data)."""
-        return self.model.predict(points)[1]
+        with single_blas_thread():
+            return self.model.predict(points)[1]
 
     @property
     def prior_variance(self) -> float:
@@ -351,13 +354,15 @@ class MotionMap:
         """Blend weights s(r) over the motions (row order = ``ids``), each set summing to 1.
 
         ``smoothing`` None: the GPLVM's recommended kind (see gplvm.GPLVM.weights)."""
-        if smoothing is None:
-            return self.model.weights(points)
-        return self.model.weights(points, smoothing=smoothing)
+        with single_blas_thread():
+            if smoothing is None:
+                return self.model.weights(points)
+            return self.model.weights(points, smoothing=smoothing)
 
     def project(self, features: Any) -> np.ndarray:
         """Map point(s) of new raw motion feature(s)."""
-        return self.model.project(self.scale_features(features))
+        with single_blas_thread():
+            return self.model.project(self.scale_features(features))
 
     def nearest(self, point: Any) -> str:
         """Id of the motion whose map point is nearest to ``point``."""
@@ -412,7 +417,8 @@ class MotionMap:
     def variance_grid(self, size: int | tuple[int, int] = 150,
                       bounds: tuple[float, float, float, float] | None = None) -> np.ndarray:
         """(ny, nx) predictive variance over ``bounds`` (default ``self.bounds()``), row 0 at ymin."""
-        return _gplvm.variance_grid(self.model, bounds or self.bounds(), size)
+        with single_blas_thread():
+            return _gplvm.variance_grid(self.model, bounds or self.bounds(), size)
 
     # ------------------------------------------------------------ staleness
     def stamp_map(self) -> dict[str, str]:
@@ -573,6 +579,19 @@ def limit_blas_threads(n: int = 1) -> Callable[[], None]:
             put(value)
 
     return restore
+
+
+@contextmanager
+def single_blas_thread() -> Iterator[None]:
+    """``with single_blas_thread(): ...`` -- limit_blas_threads(1) for the block, then restore.
+
+    The map's queries use it too (the 150 x 150 variance grid took 190 ms instead of 4 ms with two
+    BLAS threads on the busy machine); its cost is a few foreign calls (microseconds)."""
+    restore = limit_blas_threads(1)
+    try:
+        yield
+    finally:
+        restore()
 
 
 # --------------------------------------------------------------------------------------------

@@ -141,3 +141,18 @@ def test_render_motion_map_uses_absolute_shading():
     assert list(by_layout.colours) == ["car1", "car2"]
     with pytest.raises(ValueError):
         raster.render_motion_map(mm, 90, colour_by="subject")
+
+
+def test_dots_clipped_at_the_edges():
+    var = np.zeros((40, 50))
+    pts = np.array([[0.0, 0.0], [4.9, 3.9], [-3.0, 1.0], [100.0, 100.0]])  # corners, and off the map
+    img = raster.render_map(var, (0.0, 4.9, 0.0, 3.9), pts, ["a", "b", "c", "d"], vmin=0, vmax=1,
+                            dot_radius=3)
+    np.testing.assert_allclose(img.rgba[0, 0, :3], img.colours["a"])
+    np.testing.assert_allclose(img.rgba[39, 49, :3], img.colours["b"])
+    np.testing.assert_allclose(img.rgba[0, 3, :3], img.colours["a"])  # radius 3 along the edge
+    np.testing.assert_allclose(img.rgba[0, 4, :3], raster.OUTLINE)
+    coloured = ~np.all(img.rgba[..., :3] == 1.0, axis=2)
+    yy, xx = np.mgrid[0:5, 0:5]
+    quarter = int(np.count_nonzero(np.hypot(xx, yy) <= 4))  # disc + outline inside the image
+    assert coloured.sum() == 2 * quarter  # only the two corner dots; the others are off the map
