@@ -744,6 +744,7 @@ def import_motions(
     before = _snapshot()
     created: list[bpy.types.Action] = []
     touched: dict[bpy.types.Object, tuple] = {}  # existing armatures: (action, slot, matrix) to restore
+    last_for_rig: dict[bpy.types.Object, bpy.types.Action] = {}
     try:
         for capture in captures:
             key = _skeleton_hash(capture)
@@ -770,9 +771,15 @@ def import_motions(
                 ob.name = f"{capture.clip.name} rig"
             action.name = capture.clip.name
             _fill_metadata(action, ob, capture, key, strategy)
-            _assign_action(ob, action)
-            ob.matrix_world = Matrix(capture.conversion.placement.tolist())
+            # no action on the rigs while importing: Blender's importer updates the view layer
+            # several times per file, and every animated rig in the scene would be evaluated
+            if ob.animation_data is not None and ob.animation_data.action is not None:
+                ob.animation_data.action = None
+            last_for_rig[ob] = action
             created.append(action)
+        for ob, action in last_for_rig.items():
+            _assign_action(ob, action)
+            ob.matrix_world = Matrix(placement_matrix(action).tolist())
     except Exception:
         _remove_new(before)
         for ob, (action, slot, matrix) in touched.items():
