@@ -207,11 +207,18 @@ class INGRESS_OT_train_map(bpy.types.Operator):
         for w in job.training_set.warnings:
             self.report({"WARNING"}, w)
 
-    def execute(self, context: Any) -> set:
+    def _prepare(self, context: Any) -> TrainJob | None:
         try:
-            job = TrainJob(context.scene, *self._args())
+            return TrainJob(context.scene, *self._args())
         except MapInputError as exc:
-            self.report({"ERROR"}, f"Cannot train the map: {exc}")
+            msg = f"Cannot train the map: {exc} (the previous map is unchanged)"
+            _set_message(context.scene, msg)
+            self.report({"ERROR"}, msg)
+            return None
+
+    def execute(self, context: Any) -> set:
+        job = self._prepare(context)
+        if job is None:
             return {"CANCELLED"}
         self._report_warnings(job)
         job.run()
@@ -223,10 +230,8 @@ class INGRESS_OT_train_map(bpy.types.Operator):
     def invoke(self, context: Any, event: Any) -> set:
         if bpy.app.background or context.window is None:
             return self.execute(context)
-        try:
-            job = TrainJob(context.scene, *self._args())
-        except MapInputError as exc:
-            self.report({"ERROR"}, f"Cannot train the map: {exc}")
+        job = self._prepare(context)
+        if job is None:
             return {"CANCELLED"}
         self._report_warnings(job)
         self._job = job

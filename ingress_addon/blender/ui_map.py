@@ -95,6 +95,8 @@ class INGRESS_PT_map(SubPanel, bpy.types.Panel):
             if not group.model_json:
                 layout.label(text="No map yet: train one", icon="INFO")
             return
+        if map_model.stale_reasons(scene):
+            layout.label(text="Out of date: retrain (see Train)", icon="ERROR")
         image = map_model.render_preview(scene)
         icon = map_model.preview_icon_id()
         if icon:

@@ -160,6 +160,7 @@ def test_failure_keeps_previous_map(trained, motions, library):
     with pytest.raises(RuntimeError, match="need at least 3 usable motions"):
         bpy.ops.ingress.train_map()
     assert (settings().model_json, settings().model_token) == before
+    assert "previous map is unchanged" in settings().last_message
     assert map_model.load_map(scene) is not None
     with pytest.raises(MapInputError):
         ops_train.train_scene(scene)
@@ -381,10 +382,16 @@ def test_panels_draw_with_real_ui_api(motions):
     calls = draw_panel(ui_map.INGRESS_PT_map)
     texts = [str(c[2].get("text")) for c in calls]
     assert "A_head_first  (4)" in texts and "B_hips_first  (4)" in texts
+    assert not any("Out of date" in t for t in texts)
     assert any(t.startswith("Certainty") or t.startswith("Far from the data") for t in texts)
     centre_buttons = [c[2].get("text") for c in calls
                       if c[0] == "operator" and c[1] == ("ingress.goto_group_centre",)]
     assert centre_buttons == ["A_head_first", "B_hips_first"]
+    from ingress_addon.blender import library as lib
+
+    lib.set_event(motions[0], "foot1_off", lib.event_frames(motions[0])["foot1_off"] + 1)
+    assert any("Out of date" in str(c[2].get("text")) for c in draw_panel(ui_map.INGRESS_PT_map))
+    assert any("out of date" in str(c[2].get("text")) for c in draw_panel(ui_map.INGRESS_PT_train))
     # a running job shows its progress instead of the button
     job = ops_train.TrainJob(bpy.context.scene)
     ops_train._state["job"] = job
