@@ -63,7 +63,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 class TrainResult:
     motion_map: MotionMap
     warnings: list[str] = field(default_factory=list)
-    seconds: float = 0.0
+    read_seconds: float = 0.0
+    """Reading the files, detecting events, computing features."""
+    train_seconds: float = 0.0
 
 
 def _stamp(events: dict) -> str:
@@ -107,8 +109,9 @@ def train_files(files: list[str], *, seed: int = 0, max_iters: int = DEFAULT_MAX
     """Read the files and train a map (the API behind the command)."""
     start = time.perf_counter()
     ts = build_training_set(load_entries(files, layout=layout, events=events, unit=unit, up=up))
+    read = time.perf_counter()
     mmap = core_train_map(ts, seed=seed, max_iters=max_iters, callback=callback)
-    return TrainResult(mmap, list(ts.warnings), time.perf_counter() - start)
+    return TrainResult(mmap, list(ts.warnings), read - start, time.perf_counter() - read)
 
 
 def _check_output(path: str, what: str) -> str:
@@ -191,8 +194,8 @@ def run(args: argparse.Namespace) -> int:
         info = mmap.info
         acc = mmap.loo_strategy_accuracy()
         groups = ", ".join(f"{k} {mmap.labels.count(k)}" for k in mmap.group_labels()) or "no labels"
-        print(f"trained a map of {mmap.n} motions ({groups}) in {result.seconds:.2f} s: "
-              f"{info.get('iterations')} iterations, "
+        print(f"trained a map of {mmap.n} motions ({groups}) in {result.train_seconds:.2f} s "
+              f"(files read in {result.read_seconds:.2f} s): {info.get('iterations')} iterations, "
               f"{'converged' if info.get('converged') else 'stopped at the cap'}")
         if acc is not None:
             print(f"leave-one-out 1-NN strategy accuracy on the map: {acc * 100:.1f}%")
