@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ingress_addon.core import features as F
+from ingress_addon.core import features as feat
 from ingress_addon.core.skeleton import EVENTS, JOINTS, Motion
 
 STANDING = {
@@ -26,15 +26,15 @@ def standing() -> np.ndarray:
 
 
 def named(p: np.ndarray) -> dict[str, float]:
-    return dict(zip(F.POSE_FEATURE_NAMES, p))
+    return dict(zip(feat.POSE_FEATURE_NAMES, p))
 
 
 def test_dimensions():
-    assert F.POSE_DIM == 18 and F.MOTION_DIM == 144 and len(F.FEATURE_NAMES) == 144
+    assert feat.POSE_DIM == 18 and feat.MOTION_DIM == 144 and len(feat.FEATURE_NAMES) == 144
 
 
 def test_upright_straight_legs_together():
-    f = named(F.pose_features(standing()))
+    f = named(feat.pose_features(standing()))
     assert (f["trunk_inc_x"], f["trunk_inc_y"], f["trunk_inc_z"]) == pytest.approx((0, 0, 1), abs=1e-12)
     # facing +X: left (+Y) cross up (+Z) = +X
     assert (f["trunk_head_x"], f["trunk_head_y"], f["trunk_head_z"]) == pytest.approx((1, 0, 0), abs=1e-12)
@@ -49,7 +49,7 @@ def test_knee_bent_ninety_degrees():
     p = standing()
     i_knee, i_ankle = JOINTS.index("knee_l"), JOINTS.index("ankle_l")
     p[i_ankle] = p[i_knee] + (-0.44, 0.0, 0.0)  # shank horizontal, backwards
-    f = named(F.pose_features(p))
+    f = named(feat.pose_features(p))
     assert f["knee_ext_l"] == pytest.approx(math.pi / 2, abs=1e-9)
     assert f["knee_ext_r"] == pytest.approx(math.pi, abs=1e-9)
 
@@ -60,7 +60,7 @@ def test_leg_abduction_thirty_degrees_each_side():
         hip = p[JOINTS.index(f"hip_{side}")]
         length = 0.43
         p[JOINTS.index(f"knee_{side}")] = hip + length * np.array([0, sign * 0.5, -math.sqrt(3) / 2])
-    f = named(F.pose_features(p))
+    f = named(feat.pose_features(p))
     assert f["abd_l"] == pytest.approx(math.radians(30), abs=1e-9)
     assert f["abd_r"] == pytest.approx(math.radians(30), abs=1e-9)
 
@@ -69,7 +69,7 @@ def test_neck_flexed_forty_five_degrees_and_trunk_inclined():
     p = standing()
     neck = p[JOINTS.index("neck")]
     p[JOINTS.index("head")] = neck + 0.1 * np.array([math.sqrt(0.5), 0, math.sqrt(0.5)])
-    f = named(F.pose_features(p))
+    f = named(feat.pose_features(p))
     assert f["neck_ext"] == pytest.approx(math.pi - math.pi / 4, abs=1e-9)
     # lean the trunk 30 degrees forward about the hip centre
     q = standing()
@@ -78,7 +78,7 @@ def test_neck_flexed_forty_five_degrees_and_trunk_inclined():
     rot = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
     for name in ("spine", "chest", "neck", "head"):
         q[JOINTS.index(name)] = c + rot @ (q[JOINTS.index(name)] - c)
-    g = named(F.pose_features(q))
+    g = named(feat.pose_features(q))
     assert (g["trunk_inc_x"], g["trunk_inc_z"]) == pytest.approx((math.sin(a), math.cos(a)), abs=1e-9)
 
 
@@ -94,40 +94,40 @@ EV = {e: 3 * i + 1 for i, e in enumerate(EVENTS)}
 
 def test_motion_feature_is_event_poses_in_order():
     m = _motion()
-    u = F.motion_feature(m, EV)
+    u = feat.motion_feature(m, EV)
     assert u.shape == (144,)
-    rows = F.split_motion_feature(u)
+    rows = feat.split_motion_feature(u)
     for k, e in enumerate(EVENTS):
-        np.testing.assert_allclose(rows[k], F.pose_features(m.positions[EV[e]]), atol=1e-12)
+        np.testing.assert_allclose(rows[k], feat.pose_features(m.positions[EV[e]]), atol=1e-12)
 
 
 def test_translation_invariance():
     m = _motion()
     moved = Motion(positions=m.positions + np.array([3.0, -1.5, 0.7]), fps=60.0)
-    np.testing.assert_allclose(F.motion_feature(m, EV), F.motion_feature(moved, EV), atol=1e-12)
+    np.testing.assert_allclose(feat.motion_feature(m, EV), feat.motion_feature(moved, EV), atol=1e-12)
 
 
 def test_fractional_event_interpolates():
     m = _motion()
-    half = F.motion_feature(m, {**EV, "foot1_off": 1.5})
+    half = feat.motion_feature(m, {**EV, "foot1_off": 1.5})
     pose = 0.5 * (m.positions[1] + m.positions[2])
-    np.testing.assert_allclose(half[:18], F.pose_features(pose), atol=1e-12)
+    np.testing.assert_allclose(half[:18], feat.pose_features(pose), atol=1e-12)
 
 
 def test_missing_event_and_bad_frames_are_named():
     m = _motion()
-    with pytest.raises(F.FeatureError, match="missing event.*hip2_cross"):
-        F.motion_feature(m, {**EV, "hip2_cross": None})
-    with pytest.raises(F.FeatureError, match="outside"):
-        F.motion_feature(m, {**EV, "foot2_land": 99})
+    with pytest.raises(feat.FeatureError, match="missing event.*hip2_cross"):
+        feat.motion_feature(m, {**EV, "hip2_cross": None})
+    with pytest.raises(feat.FeatureError, match="outside"):
+        feat.motion_feature(m, {**EV, "foot2_land": 99})
     bad = m.positions.copy()
     bad[4, 0, 0] = np.nan
-    with pytest.raises(F.FeatureError, match="NaN"):
-        F.motion_feature(Motion(positions=bad, fps=60.0, name="nan"), EV)
+    with pytest.raises(feat.FeatureError, match="NaN"):
+        feat.motion_feature(Motion(positions=bad, fps=60.0, name="nan"), EV)
 
 
 def test_degenerate_pose_is_refused():
     p = standing()
     p[JOINTS.index("hip_r")] = p[JOINTS.index("hip_l")]
-    with pytest.raises(F.FeatureError, match="hip axis"):
-        F.pose_features(p)
+    with pytest.raises(feat.FeatureError, match="hip axis"):
+        feat.pose_features(p)
