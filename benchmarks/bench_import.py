@@ -130,6 +130,8 @@ def main() -> int:
         f"Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} CPUs (shared)",
         f"- Files: {len(files)} sample clips ({frames} frames at 60 Hz, {n} motions imported)",
         f"- Runs: {args.runs}, alternating, each into a fresh factory scene; medians below",
+        f"- Load average at the end: {os.getloadavg()[0]:.1f} (other jobs share the machine: single runs "
+        "vary by 2x, the ratio of medians much less)",
         "- Command: `" + " ".join([Path(sys.executable).name, "benchmarks/bench_import.py", *sys.argv[1:]])
         + "`",
         "",
