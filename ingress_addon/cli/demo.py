@@ -1,7 +1,9 @@
 """`demo [--out DIR]`: the README's main job.
 
-For now: build the extension zips (when run from a source checkout) and write one .blend per layout
-preset with the car mock-up.  The pipeline grows by appending steps to STEPS: each step is a function
+Builds the extension zips (when run from a source checkout), writes one .blend per layout preset
+with the car mock-up, then runs the pipeline on sample_data/ inside Blender: import every clip into
+the motion library (events detected), train the motion map, and save the result as
+ingress_demo.blend with the map PNG.  The pipeline grows by appending steps to STEPS: each step is a function
 `step(args, out_dir, report) -> None` that writes its files under out_dir and records them in the
 report dict (saved as report.json at the end).
 """
@@ -31,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-build", action="store_true", help="skip building the extension zips")
     parser.add_argument("--preset", action="append", dest="presets", choices=list(core_layout.PRESETS),
                         help="only this layout preset (repeatable; default: all four)")
+    parser.add_argument("--samples",
+                        help="folder of clips for the library and map (default: sample_data/clips)")
 
 
 def step_extension(args: argparse.Namespace, out: Path, report: dict) -> None:
@@ -95,9 +99,56 @@ def step_mockups(args: argparse.Namespace, out: Path, report: dict) -> None:
     report["mockups"] = {"files": files, "layouts_mm": {n: core_layout.preset(n).to_mm_dict() for n in names}}
 
 
+SAMPLE_DATA = SOURCE_ROOT / "sample_data" / "clips"
+
+
+def step_library_map(args: argparse.Namespace, out: Path, report: dict) -> None:
+    """Import sample_data into the library, train the map, save ingress_demo.blend + motion_map.png.
+
+    The same API calls as the sidebar's Import and Train buttons (library.import_motions,
+    ops_train.train_scene), so the demo exercises what a user clicks.
+    """
+    clips = Path(args.samples) if args.samples else SAMPLE_DATA
+    if not clips.is_dir():
+        raise CliError(f"{clips}: sample clips not found (regenerate with python tools/make_sample_data.py)")
+    layout = core_layout.preset((args.presets or list(core_layout.PRESETS))[0])
+    with blender_session() as bpy:
+        from ..blender import library, map_model, mockup_scene, ops_train, props
+        from ..core import map_raster
+
+        bpy.ops.wm.read_homefile(use_empty=True)
+        scene = bpy.context.scene
+        scene.name = "Ingress demo"
+        props.store_layout(scene, layout)
+        mockup_scene.build_mockup(scene, props.layout_from_scene(scene))
+        _add_camera_and_light(bpy, scene)
+        actions = library.import_motions(scene, [str(clips)])
+        flagged = {a.name: a.ingress.problems.splitlines() for a in actions if a.ingress.flagged}
+        mmap = ops_train.train_scene(scene)
+        centres = mmap.group_centres()
+        accuracy = mmap.loo_strategy_accuracy()
+        image = map_raster.render_motion_map(mmap, 300, legend=True, point=map_model.get_point(scene))
+        png = out / "motion_map.png"
+        map_raster.write_png(png, image.rgba)
+        path = (out / "ingress_demo.blend").resolve()
+        bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False)
+        if not path.is_file():
+            raise CliError(f"{path}: Blender did not write the file")
+        bpy.ops.wm.read_homefile(use_empty=True)
+    print(f"demo: {len(actions)} motions imported, {len(flagged)} flagged, map trained on {mmap.n}; "
+          f"leave-one-out 1-NN strategy accuracy {accuracy:.1%}")
+    print(f"demo: wrote {path} and {png}")
+    report["library_map"] = {
+        "blend": str(path), "map_png": str(png), "motions": len(actions), "flagged": flagged,
+        "trained_on": mmap.n, "loo_strategy_accuracy": accuracy,
+        "group_centres": {k: list(v) for k, v in centres.items()},
+    }
+
+
 STEPS: list[tuple[str, Callable[[argparse.Namespace, Path, dict], None]]] = [
     ("extension", step_extension),
     ("mockups", step_mockups),
+    ("library_map", step_library_map),
 ]
 
 

@@ -39,6 +39,42 @@ def test_demo_writes_a_mockup_blend_per_preset(tmp_path, entry):
         assert scene.camera is not None
 
 
+def test_demo_imports_the_samples_and_trains_the_map(tmp_path):
+    """The library + map step on a subset of sample_data, read back from the saved .blend."""
+    clips = tmp_path / "clips"
+    clips.mkdir()
+    chosen = sorted((REPO / "sample_data" / "clips").glob("car[12]_*_M50_t0.bvh"))
+    assert len(chosen) == 4, chosen  # 2 cars x 2 strategies
+    for bvh in chosen + sorted((REPO / "sample_data" / "clips").glob("car3_*_M95_t[01].bvh")):
+        for path in (bvh, bvh.with_suffix(".json")):
+            (clips / path.name).write_bytes(path.read_bytes())
+    out = tmp_path / "demo"
+    cmd = [sys.executable, "-m", "ingress_addon", "demo", "--no-build", "--out", str(out),
+           "--preset", "car1_small_wagon", "--samples", str(clips)]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    step = json.loads((out / "report.json").read_text(encoding="utf-8"))["library_map"]
+    assert step["motions"] == 8 and step["trained_on"] == 8 and step["flagged"] == {}
+    assert step["loo_strategy_accuracy"] == 1.0
+    assert sorted(step["group_centres"]) == ["A_head_first", "B_hips_first"]
+    assert (out / "motion_map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bpy.ops.wm.open_mainfile(filepath=str(out / "ingress_demo.blend"))
+    from ingress_addon.blender import library, map_model
+
+    assert len(library.library_actions()) == 8
+    mmap = map_model.load_map(bpy.context.scene)
+    assert mmap is not None and mmap.n == 8 and not map_model.stale_reasons(bpy.context.scene)
+    assert len(mockup_scene.mockup_objects(bpy.context.scene)) == 9
+
+
+def test_demo_names_a_missing_sample_folder(tmp_path):
+    missing = tmp_path / "nowhere"
+    cmd = [sys.executable, "-m", "ingress_addon", "demo", "--no-build", "--out", str(tmp_path / "demo"),
+           "--preset", "car1_small_wagon", "--samples", str(missing)]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1 and str(missing) in proc.stderr
+
+
 def test_demo_reports_an_unwritable_output_folder(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
