@@ -12,6 +12,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
+from _uilayout import draw_panel
 
 from ingress_addon.blender import map_model, ops_map, ops_train
 from ingress_addon.core import map_raster
@@ -321,52 +322,6 @@ def test_no_map_yet():
 
 def test_clips_exist():
     assert len(glob.glob(str(CLIPS / "*.bvh"))) >= 40
-
-
-class RecordingLayout:
-    """Stands in for a UILayout (none exists in background mode) and checks every call against the
-    real UILayout RNA: the function must exist and every keyword must be one of its parameters."""
-
-    def __init__(self, calls: list) -> None:
-        self.calls = calls
-
-    def __setattr__(self, name, value):
-        if name != "calls":
-            assert name in bpy.types.UILayout.bl_rna.properties, f"UILayout has no property {name!r}"
-        object.__setattr__(self, name, value)
-
-    def __getattr__(self, name):
-        functions = bpy.types.UILayout.bl_rna.functions
-        assert name in functions, f"UILayout has no function {name!r}"
-        params = {p.identifier for p in functions[name].parameters}
-
-        def call(*args, **kwargs):
-            unknown = set(kwargs) - params
-            assert not unknown, f"UILayout.{name}() has no parameter(s) {unknown}"
-            self.calls.append((name, args, kwargs))
-            if name in ("row", "column", "box", "split", "column_flow", "grid_flow"):
-                return RecordingLayout(self.calls)
-            if name == "operator":
-                return OperatorProps(args[0] if args else kwargs["operator"])
-            return None
-
-        return call
-
-
-class OperatorProps:
-    def __init__(self, idname: str) -> None:
-        module, name = idname.split(".")
-        object.__setattr__(self, "_rna", getattr(getattr(bpy.ops, module), name).get_rna_type())
-
-    def __setattr__(self, name, value):
-        assert name in self._rna.properties, f"operator has no property {name!r}"
-
-
-def draw_panel(panel_cls) -> list:
-    calls: list = []
-    panel = type("P", (), {"layout": RecordingLayout(calls)})()
-    panel_cls.draw(panel, bpy.context)
-    return calls
 
 
 def test_panels_draw_with_real_ui_api(motions):
