@@ -20,9 +20,9 @@ log-parametrised hyper-parameters theta = (log a, log b, log w) -- and log l if
 Why the lengthscale is fixed by default: K depends on X only through X / l, so with any prior on X
 the joint optimum does not exist -- the prior keeps rewarding a smaller map, X and l shrink together
 without end (measured on oil_100 with l free and X ~ N(0, I): l = 0.36, 0.05, 0.02, 0.009 after
-100, 1000, 3000, 10000 iterations, never converging).  Fixing l = 1 removes exactly that redundant direction: the
-latent unit is the lengthscale and the prior's width is measured in lengthscales.  The gradient
-with respect to log l is still implemented (and tested) for ``fit_lengthscale=True``.
+100, 1000, 3000, 10000 iterations, never converging).  Fixing l = 1 removes exactly that redundant
+direction: the latent unit is the lengthscale and the prior's width is measured in lengthscales.
+The gradient with respect to log l is still implemented (and tested) for ``fit_lengthscale=True``.
 
 Fixed global settings (chosen once, the same for every data set; benchmarks/results/gplvm.md lists
 what else was tried): l = 1; prior_precision = 0.01, i.e. X ~ N(0, 10^2 I), a weak prior that only
