@@ -111,7 +111,7 @@ def test_gplvm_loo_errors_oil100(oil100, oil100_model) -> None:
     _, labels = oil100
     m = oil100_model
     assert m.info["converged"], m.info["message"]
-    assert loo_nn_errors(m.latent, labels) <= 4  # Lawrence (2005), table 2: GP-LVM 4
+    assert loo_nn_errors(m.latent, labels) <= 4  # measured 3; Lawrence (2005), table 2: 4
     # the optimisation did something: far better likelihood than at the PCA start
     start = GPLVM.fit(oil100[0], max_iters=0)
     assert m.log_posterior() > start.log_posterior() + 100.0
