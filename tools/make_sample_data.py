@@ -4,8 +4,13 @@
     python tools/make_sample_data.py                 # writes sample_data/ in the repository
     python tools/make_sample_data.py --out DIR       # somewhere else (the determinism test does this)
     python tools/make_sample_data.py --only car1_small_wagon_A_head_first_F05_t0   # some clips
+    python tools/make_sample_data.py --strict        # fail (exit 1) if any clip fails a check
 
-Needs only numpy and scipy.  Same code + same numpy/scipy -> byte-identical files.
+Every clip is drawn with generate_checked: a trial whose motion fails one of the physical checks
+(ingress_gen/checks.py) is drawn again with the next seed (at most MAX_ATTEMPTS draws); the draw
+used is recorded in the sidecar (plan.attempt) and in index.json.
+Needs only numpy and scipy.  Same code + same numpy/scipy -> byte-identical files (also with
+--jobs > 1: each clip is computed on its own).
 """
 
 from __future__ import annotations
@@ -14,12 +19,13 @@ import argparse
 import json
 import sys
 import time
+from multiprocessing import Pool
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ingress_addon.core.ingress_gen import GENERATOR, STRATEGIES, SUBJECTS, generate_clip  # noqa: E402
+from ingress_addon.core.ingress_gen import GENERATOR, STRATEGIES, SUBJECTS, generate_checked  # noqa: E402
 from ingress_addon.core.layout import PRESETS  # noqa: E402
 
 TRIALS = 2
@@ -43,8 +49,13 @@ def dumps(obj) -> str:
     return json.dumps(obj, indent=1, sort_keys=False) + "\n"
 
 
-def write_clip(out: Path, lay: str, strat: str, sid: str, tr: int, strict: bool = True) -> dict:
-    clip = generate_clip(PRESETS[lay], strat, sid, tr, strict=strict)
+def make_clip(args: tuple[str, str, str, int]) -> tuple[str, str, str, int, object, list[str]]:
+    lay, strat, sid, tr = args
+    clip, fails = generate_checked(PRESETS[lay], strat, sid, tr)
+    return lay, strat, sid, tr, clip, fails
+
+
+def write_clip(out: Path, lay: str, strat: str, sid: str, tr: int, clip) -> dict:
     name = clip_name(lay, strat, sid, tr)
     clips = out / "clips"
     clips.mkdir(parents=True, exist_ok=True)
@@ -62,6 +73,7 @@ def write_clip(out: Path, lay: str, strat: str, sid: str, tr: int, strict: bool 
         "duration_s": clip.truth["duration_s"],
         "first_foot": clip.truth["first_foot"],
         "first_hip": clip.truth["first_hip"],
+        "attempt": clip.truth["plan"]["attempt"],
     }
 
 
@@ -70,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "sample_data")
     ap.add_argument("--only", nargs="*", help="clip names to (re)generate; the index is not rewritten")
     ap.add_argument("--strict", action="store_true",
-                    help="stop when the generator cannot keep a clip's head margin under the roof rail")
+                    help="exit with status 1 (and write no index) if any clip fails a physical check")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--lenient", action="store_true", help="(default) keep going; kept for compatibility")
     args = ap.parse_args(argv)
     out: Path = args.out
@@ -80,7 +93,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.only:
         want = set(args.only)
         todo = [c for c in todo if clip_name(*c) in want]
-    entries = [write_clip(out, *c, strict=args.strict) for c in todo]
+    if args.jobs > 1 and len(todo) > 1:
+        with Pool(min(args.jobs, len(todo))) as pool:
+            made = pool.map(make_clip, todo, chunksize=1)
+    else:
+        made = [make_clip(c) for c in todo]
+    entries, failed = [], []
+    for lay, strat, sid, tr, clip, fails in made:
+        if fails:
+            failed.append(f"{clip_name(lay, strat, sid, tr)}: {', '.join(fails)}")
+            if args.strict:
+                continue
+        entries.append(write_clip(out, lay, strat, sid, tr, clip))
+    for f in failed:
+        print(f"FAILED CHECKS {f}", file=sys.stderr)
+    if failed and args.strict:
+        print(f"{len(failed)} clip(s) fail a physical check; index not written", file=sys.stderr)
+        return 1
     if not args.only:
         (out / "layouts.json").write_text(dumps({k: v.to_dict() for k, v in PRESETS.items()}), newline="\n")
         index = {

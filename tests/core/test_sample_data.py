@@ -120,7 +120,7 @@ def clip(name: str) -> dict:
     local = {inv[n]: r for n, r in bvh["local"].items()}
     layout = from_dict(side["layout"])
     res = checks.check_all(p, local, side["subject"]["stature"], layout, side["fps"], side)
-    return {"bvh": bvh, "truth": side, "p": p, "layout": layout, "res": res}
+    return {"bvh": bvh, "truth": side, "p": p, "layout": layout, "res": res, "local": local}
 
 
 def _msg(name: str, key: str) -> str:
@@ -257,13 +257,97 @@ def _plan(strategy: str, layout: str, key: str) -> list[float]:
     ]
 
 
+@lru_cache(maxsize=None)
+def _angles(name: str) -> dict:
+    return checks.joint_angles(clip(name)["local"])
+
+
+def _layout_mean(strategy: str | None, layout: str, value) -> float:
+    vals = [
+        value(c["name"])
+        for c in INDEX["clips"]
+        if c["layout"] == layout and (strategy is None or c["strategy"] == strategy)
+    ]
+    return float(np.mean(vals))
+
+
+def _neck_at_head_cross(name: str) -> float:
+    """Neck + head flexion (deg) at the frame the head crosses the door plane."""
+    f = clip(name)["truth"]["head_cross"]
+    a = _angles(name)
+    return float(a["neck"]["flexion"][f] + a["head"]["flexion"][f])
+
+
+def _trunk_at_head_cross(name: str) -> float:
+    """Lumbar + thoracic flexion (deg) at the head crossing."""
+    f = clip(name)["truth"]["head_cross"]
+    a = _angles(name)
+    return float(a["spine"]["flexion"][f] + a["chest"]["flexion"][f])
+
+
 def test_lower_roof_more_neck_flexion():
-    """Head first: the extra ducking (mostly neck) grows as the roof rail comes down (car2 > car1 > car3)."""
+    """Head first: neck flexion where the head passes under the rail grows as the roof rail comes
+    down (car2 d=1061 < car1, car4 d=927 < car3 d=827 mm), and between the highest and the lowest roof
+    the neck takes more of the change than the trunk ("mainly neck", Causse et al. 2012)."""
+    neck = {lay: _layout_mean("A_head_first", lay, _neck_at_head_cross) for lay in PRESETS}
+    trunk = {lay: _layout_mean("A_head_first", lay, _trunk_at_head_cross) for lay in PRESETS}
+    msg = f"neck {neck}, trunk {trunk} (deg, means over the A clips)"
+    assert neck["car2_wagon"] < neck["car1_small_wagon"] < neck["car3_sports"], msg
+    assert neck["car2_wagon"] < neck["car4_sedan"] < neck["car3_sports"], msg
+    d_neck = neck["car3_sports"] - neck["car2_wagon"]
+    d_trunk = trunk["car3_sports"] - trunk["car2_wagon"]
+    assert d_neck > 5.0 and d_neck > d_trunk, msg
+    # and the duck solver's own record agrees
     n2, n1, n3 = (
         np.mean(_plan("A_head_first", lay, "duck_neck_deg"))
         for lay in ("car2_wagon", "car1_small_wagon", "car3_sports")
     )
     assert n2 < n1 < n3, (n2, n1, n3)
+
+
+def _excursion(name: str) -> float:
+    """Hip + knee flexion range (max - min, deg), mean of the two legs."""
+    a = _angles(name)
+    out = 0.0
+    for s in "lr":
+        for j in (f"hip_{s}", f"knee_{s}"):
+            v = a[j]["flexion"]
+            out += float(v.max() - v.min())
+    return out / 2.0
+
+
+def test_higher_seat_less_hip_knee_excursion():
+    """Seat height s: car2 (+69 mm) < car1 (0) < car4 (-36 mm, same roof as car1): the higher the seat,
+    the smaller the hip and knee flexion range (Kim 2011: about -31 % from a 400 to a 600 mm seat)."""
+    ex = {lay: _layout_mean(None, lay, _excursion) for lay in PRESETS}
+    msg = f"hip+knee flexion range by car (deg, mean over all clips): {ex}"
+    assert ex["car2_wagon"] < ex["car1_small_wagon"] < ex["car4_sedan"], msg
+    assert ex["car2_wagon"] < ex["car3_sports"], msg
+
+
+def _lateral_travel(positions: np.ndarray) -> float:
+    """Path length (m) of the pelvis across the door plane (y, the car's lateral axis)."""
+    y = positions[:, JOINTS.index("pelvis"), 1]
+    return float(np.abs(np.diff(y)).sum())
+
+
+@pytest.mark.parametrize("strategy", ["A_head_first", "B_hips_first"])
+def test_wider_sill_more_lateral_pelvis_travel(strategy):
+    """The same subject, strategy and trial on car1 and on car1 with a 0.25 m sill (instead of 0.12 m):
+    the pelvis travels further across the car (Causse et al. 2012: a wider sill mainly adds lateral
+    pelvis travel).  Generated here (the sample set has one sill width); every draw passes the checks."""
+    from ingress_addon.core.ingress_gen import SUBJECTS, generate_checked
+    from ingress_addon.core.layout import with_values
+
+    base = PRESETS["car1_small_wagon"]
+    wide = with_values(base, name="car1_wide_sill", sill_width=0.25)
+    travel = {}
+    for lay in (base, wide):
+        c, fails = generate_checked(lay, strategy, SUBJECTS["M50"], 0)
+        assert not fails, (lay.name, fails)
+        travel[lay.sill_width] = _lateral_travel(c.motion.positions)
+    msg = f"{strategy} M50 t0: pelvis lateral travel {travel} (m, by sill width)"
+    assert travel[0.25] > travel[0.12] + 0.02, msg
 
 
 def test_strategies_not_tied_to_car_or_subject():

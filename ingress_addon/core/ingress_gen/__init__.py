@@ -7,12 +7,13 @@ See sample_data/README.md for what the data is and is not good for.
 """
 
 from .anthropometry import SUBJECTS, Style, Subject
-from .generate import FPS, GENERATOR, VERSION, Clip, generate, generate_clip, seed_for
+from .generate import FPS, GENERATOR, VERSION, Clip, generate, generate_checked, generate_clip, seed_for
 from .strategies import STRATEGIES
 
 __all__ = [
     "generate",
     "generate_clip",
+    "generate_checked",
     "Clip",
     "SUBJECTS",
     "Subject",

@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 
 from ..layout import Layout, validate
 from ..skeleton import JOINTS, Motion
-from . import body, truth
+from . import body, checks, truth
 from .anthropometry import SUBJECTS, Subject
 from .bvh_out import bvh_text, channels_fk, to_channels
 from .kinematics import leg_ik, mirror_rotation, normalize, rot_x, rot_y, rot_z
@@ -130,7 +130,9 @@ def build_local(
             @ rot_x(rad(-arm["flex"] - 0.8 * np.maximum(lean, 0.0)))
             @ rot_z(rad(np.full(f, -sg * arm["int"])))
         )
-        local[f"elbow_{s}"] = rot_x(rad(-arm["elbow"] - 0.5 * np.maximum(lean, 0.0)))
+        elbow = arm["elbow"] + 0.5 * np.maximum(lean, 0.0)
+        elbow = elbow - _soft_relu(elbow - ELBOW_MAX - 1.0, 8.0)  # a smooth cap at ELBOW_MAX
+        local[f"elbow_{s}"] = rot_x(rad(-elbow))
         local[f"wrist_{s}"] = np.broadcast_to(np.eye(3), (f, 3, 3)).copy()
     pelvis = tr["pelvis"].copy()
     if extra_drop is not None:
@@ -152,6 +154,11 @@ def build_local(
             + (1.0 - pw) * (0.1 * f_foot + 0.9 * f_pel)
             + tr[f"poleup_{s}"][:, None] * up
         )
+        tw = feet.get("pole_twist", {}).get(s)
+        if tw is not None:
+            u = normalize(ankle_t - hip)
+            c, sn = np.cos(tw)[:, None], np.sin(tw)[:, None]
+            pole = pole * c + np.cross(u, pole) * sn + u * np.sum(u * pole, axis=1, keepdims=True) * (1 - c)
         r_thigh, knee, reach = leg_ik(hip, ankle_t, pole, subj.thigh, subj.shank)
         local[f"hip_{s}"] = np.swapaxes(r_p, 1, 2) @ r_thigh
         local[f"knee_{s}"] = rot_x(knee)
@@ -162,12 +169,54 @@ def build_local(
     return pelvis, local, diag
 
 
+KNEE_MAX = 135.0
+"""Largest knee flexion (deg) the generator plans for a swinging leg (checks range: 150)."""
+KNEE_SOFT = 0.04
+"""Width (m) of the smooth maximum that keeps the hip-ankle distance above the KNEE_MAX value."""
+
+
+def knee_min_distance(subj: Subject) -> float:
+    inner = np.radians(180.0 - KNEE_MAX)
+    return float(np.sqrt(subj.thigh**2 + subj.shank**2 - 2 * subj.thigh * subj.shank * np.cos(inner)))
+
+
+ELBOW_MAX = 135.0
+"""The arms bend with the trunk (hands kept in front of the chest) up to about this elbow flexion."""
+HIP_ROT_PLAN = 44.0
+"""Largest hip axial rotation (deg) the generator lets a leg reach (checks range: +-50)."""
+POLE_SIGN = 1.0
+
+SILL_PASSES = 10
+DUCK_FALLBACK_MARGIN = 0.010
+"""Head/trunk clearance (m) to the roof rail the ducking settles for where the subject's own margin
+cannot be had (a tall subject under a low rail); the checks require 5 mm."""
+HEEL_GAIN = 600.0
+"""Heel rise (deg) per metre of missing thigh clearance (the ankle is ~0.08 H in front of the ball)."""
+HEEL_MAX = 25.0
+
 LEG_MARGIN = 0.015
 """A swinging leg keeps at least this clearance (m) above the sill (the checks require 5 mm)."""
 DORSI_MAX = 20.0
 """Planted feet: the heel rises (the foot pivots about the ball) rather than dorsiflex more than this."""
+SWING_RELAX = 0.5
+"""Share of the way a swinging foot turns toward hanging relaxed from the shank (the rest of its
+orientation follows the plan: a fully hanging foot lifts the ankle above the toes when the knee
+bends, which would bend the knee further)."""
 SWING_ANKLE = 8.0
 """Mid-swing the foot hangs from the shank at this plantarflexion (deg), relaxed."""
+
+
+def _soft_relu(x: np.ndarray, w: float = 0.6) -> np.ndarray:
+    """A smooth max(x, 0) that is exactly 0 at x = -1 (lam = 0) and about x for x >> w: splitting
+    the ducking between neck and trunk with it keeps the joint accelerations continuous."""
+    f = lambda v: 0.5 * (v + np.sqrt(v * v + w * w))  # noqa: E731
+    return np.maximum(f(x) - f(-1.0), 0.0)
+
+
+def _pmax(a: np.ndarray, b: np.ndarray, p: float = 4.0) -> np.ndarray:
+    """Smooth maximum of two non-negative ducking profiles (a plain max would put a kink, an
+    acceleration spike, where they cross)."""
+    return (np.maximum(a, 0.0) ** p + np.maximum(b, 0.0) ** p) ** (1.0 / p)
 
 
 def _smooth(x: np.ndarray, fps: float, sigma_s: float) -> np.ndarray:
@@ -195,16 +244,25 @@ def solve_feet(t: np.ndarray, plan: Plan, pose: tuple, feet: dict, tr_yaw: dict,
         need = np.clip(-plantar - DORSI_MAX, 0.0, 40.0) * (pw > 0.999)
         t_off, t_land = plan.info["swing"][s]
         # the heel may rise before toe-off (ground) and be down again at the end (floor)
-        extra = _smooth(np.maximum.accumulate(need * (t < t_off)) * (t < t_off), FPS, 0.06)
-        extra_floor = need * (t >= t_land)
-        extra = np.maximum(extra, _smooth(extra_floor, FPS, 0.12))
+        extra = _smooth(np.maximum.accumulate(need * (t < t_off)) * (t < t_off), FPS, 0.12)
         # taper through the swing so the pitch stays continuous
-        taper = duck_window(t, -1.0, t_off, 0.15)
-        feet["heel"][s] = np.maximum(feet["heel"][s], extra * np.maximum(taper, (t >= t_land)))
+        taper = duck_window(t, -1.0, t_off, 0.3)
+        # on the ground the rise adds up over the passes (need is measured with the heel already
+        # raised by earlier passes); on the floor it is the plain need, as before
+        heel_g = np.minimum(feet.setdefault("heel_ground", {}).get(s, 0.0) + 0.8 * extra * taper, 40.0)
+        feet["heel_ground"][s] = heel_g
+        extra_floor = _smooth(need * (t >= t_land), FPS, 0.12) * (t >= t_land)
+        heel_s = feet.setdefault("heel_sill", {}).get(s, 0.0)
+        feet["heel"][s] = np.maximum(np.maximum(feet["heel"][s] * (t >= t_land), extra_floor), heel_g + heel_s)
         # swing: turn the planned foot orientation toward R_shank Rx(SWING_ANKLE), weight 1 - planted
+        # mid-swing the foot lines up with the shank (no twist or inversion) and takes a pitch
+        # between its planned one and the relaxed hang (SWING_RELAX of the way)
         w = (1.0 - pw) ** 2
-        target = r_shank @ rot_x(np.radians(np.full(len(t), SWING_ANKLE)))
         r_plan = rot_z(np.radians(tr_yaw[s] + 90.0)) @ rot_x(np.radians(tr_pitch[s] + feet["heel"][s]))
+        rel_plan = np.swapaxes(r_shank, 1, 2) @ r_plan
+        a_plan = np.clip(np.degrees(np.arctan2(rel_plan[:, 2, 1], rel_plan[:, 2, 2])), -18.0, 40.0)
+        a_swing = SWING_RELAX * SWING_ANKLE + (1.0 - SWING_RELAX) * a_plan
+        target = r_shank @ rot_x(np.radians(a_swing))
         delta = Rotation.from_matrix(np.swapaxes(r_plan, 1, 2) @ target).as_rotvec()
         feet["swing_delta"][s] = delta * w[:, None]
 
@@ -239,6 +297,7 @@ def generate_clip(
     trial: int = 0,
     seed: int | None = None,
     strict: bool = True,
+    knobs: dict | None = None,
 ) -> Clip:
     layout = validate(layout)
     if isinstance(subject, str):
@@ -249,7 +308,7 @@ def generate_clip(
         seed = seed_for(layout, strategy, subject, trial)
     rng = np.random.default_rng(seed)
     lay_c = _canonical(layout)
-    plan = PLANNERS[strategy](lay_c, subject, rng)
+    plan = PLANNERS[strategy](lay_c, subject, rng, knobs)
     t, tr = evaluate(plan)
     rig = build_rig(subject)
     arm = {
@@ -280,8 +339,8 @@ def generate_clip(
     }
 
     def ducked(lam_t: np.ndarray, side: np.ndarray | None = None):
-        a1 = np.minimum(lam_t, 1.0)
-        a2 = np.maximum(lam_t - 1.0, 0.0)
+        a2 = _soft_relu(lam_t - 1.0)
+        a1 = lam_t - a2
         side = side_t if side is None else side
         tr["yaw"] = tr0["yaw"] - 25.0 * side
         tr["pelvis"] = tr0["pelvis"] + np.outer(side, [0.06, 0.0, 0.0])
@@ -295,6 +354,51 @@ def generate_clip(
             drop_cap * (0.5 * a1 + 1.0 * a2) * drop_ok,
             feet,
         )
+
+    # knee lift: where a swinging foot comes so close under its hip that the knee would fold past
+    # KNEE_MAX, the pelvis rises a little (smoothly) instead, as long as the planted foot stays
+    # within reach; done before the ducking, which then sees the higher head
+    def feet_pass(n: int) -> None:
+        for _ in range(n):
+            solve_feet(
+                t,
+                plan,
+                ducked(lam_t),
+                feet,
+                {s: tr[f"yaw_{s}"] for s in "lr"},
+                {s: tr[f"pitch_{s}"] for s in "lr"},
+            )
+
+    lam_t = np.zeros_like(t)
+    raise_z = np.zeros_like(t)
+    for _ in range(4):
+        feet_pass(2)
+        r_, l_, _ = ducked(lam_t)
+        pos_ = _positions(rig, r_, l_)
+        need = np.zeros_like(t)
+        room = np.full_like(t, 1.0)
+        d_min = knee_min_distance(subject)
+        for s_ in "lr":
+            hp, an = pos_[:, JOINTS.index(f"hip_{s_}")], pos_[:, JOINTS.index(f"ankle_{s_}")]
+            r_h = np.linalg.norm(hp[:, :2] - an[:, :2], axis=1)
+            dz = hp[:, 2] - an[:, 2]
+            sw = 1.0 - feet["planted"][s_]
+            need = np.maximum(need, np.clip(np.sqrt(np.maximum(d_min**2 - r_h**2, 0.0)) - dz, 0.0, None)
+                              * (sw > 0.02))
+            # the other (planted) leg limits how far the pelvis may rise
+            reach_ok = 0.985 * subject.leg
+            d = np.linalg.norm(hp - an, axis=1)
+            lim = np.sqrt(np.maximum(reach_ok**2 - r_h**2, 0.0)) - dz
+            room = np.minimum(room, np.where(feet["planted"][s_] > 0.5, np.maximum(lim, 0.0), 1.0))
+            del d
+        if need.max() < 1e-3:
+            break
+        add = np.minimum(_smooth(np.maximum.accumulate(need * 0) + need, FPS, 0.1) * 1.3 + 0.005 * (need > 0),
+                         room)
+        add = _smooth(add, FPS, 0.06)
+        raise_z = raise_z + add
+        tr0["pelvis"][:, 2] += add
+        tr["pelvis"] = tr0["pelvis"].copy()
 
     def pillar_worst(lam_t: np.ndarray, side: np.ndarray) -> tuple[float, int]:
         r_, l_, _ = ducked(lam_t, side)
@@ -326,17 +430,23 @@ def generate_clip(
             break
         bump = duck_bump(t, float(t[i]), half)
         lo, hi = 0.0, 5.0
-        if worst(np.maximum(lam_t, 5.0 * bump))[0] < margin:
-            lam_t = np.maximum(lam_t, 5.0 * bump)
-            bumps.append((float(t[i]), 5.0))
-            continue
+        goal = margin
+        if worst(_pmax(lam_t, 5.0 * bump))[0] < goal:
+            # the subject's own margin cannot be had here: duck just enough for a small one
+            goal = min(margin, DUCK_FALLBACK_MARGIN)
+            if c >= goal:  # the worst spot already has it (so have all others)
+                break
+            if worst(_pmax(lam_t, 5.0 * bump))[0] < goal:
+                lam_t = _pmax(lam_t, 5.0 * bump)
+                bumps.append((float(t[i]), 5.0))
+                continue
         for _ in range(14):
             mid = 0.5 * (lo + hi)
-            if worst(np.maximum(lam_t, mid * bump))[0] >= margin:
+            if worst(_pmax(lam_t, mid * bump))[0] >= goal:
                 hi = mid
             else:
                 lo = mid
-        lam_t = np.maximum(lam_t, hi * bump)
+        lam_t = _pmax(lam_t, hi * bump)
         bumps.append((float(t[i]), hi))
     pillar_margin = 0.5 * margin
     for _ in range(2):
@@ -360,31 +470,62 @@ def generate_clip(
             lo, hi = 0.0, 5.0
             for _ in range(14):
                 mid = 0.5 * (lo + hi)
-                if worst(np.maximum(lam_t, mid * bump))[0] >= margin:
+                if worst(_pmax(lam_t, mid * bump))[0] >= margin:
                     hi = mid
                 else:
                     lo = mid
-            lam_t = np.maximum(lam_t, hi * bump)
+            lam_t = _pmax(lam_t, hi * bump)
             bumps.append((float(t[i]), hi))
 
-    def feet_pass(n: int) -> None:
-        for _ in range(n):
-            solve_feet(
-                t,
-                plan,
-                ducked(lam_t),
-                feet,
-                {s: tr[f"yaw_{s}"] for s in "lr"},
-                {s: tr[f"pitch_{s}"] for s in "lr"},
-            )
-
     feet_pass(4)
+
+    def fix_hip_rotation(n: int) -> None:
+        # turn each knee's plane about the hip-ankle line where the hip's axial rotation would leave
+        # the planned range (HIP_ROT_PLAN); the foot takes the rest of the twist
+        tw = feet.setdefault("pole_twist", {s_: np.zeros_like(t) for s_ in "lr"})
+        for _ in range(n):
+            r_, l_, _ = ducked(lam_t)
+            ang = checks.joint_angles(l_)
+            worst_exc = 0.0
+            for s_ in "lr":
+                rot = ang[f"hip_{s_}"]["rotation"]
+                exc = rot - np.clip(rot, -HIP_ROT_PLAN, HIP_ROT_PLAN)
+                worst_exc = max(worst_exc, float(np.abs(exc).max()))
+                sgn = 1.0 if s_ == "l" else -1.0
+                tw[s_] = tw[s_] + POLE_SIGN * sgn * np.radians(_smooth(1.5 * exc, FPS, 0.08))
+            if worst_exc < 0.5:
+                break
+            feet_pass(1)
+
+    fix_hip_rotation(6)
+
+    # sitting down close to the sill (hips first, short legs): where a thigh or shank of a planted
+    # leg comes within LEG_MARGIN of the sill, that heel rises (the foot pivots on its ball), which
+    # lifts the knee and the thigh over the sill
+    for _ in range(6):
+        r_, l_, _ = ducked(lam_t)
+        pos_ = _positions(rig, r_, l_)
+        changed = False
+        for s_ in "lr":
+            cl = body.clearances(pos_, subject.stature, lay_c, parts=("sill",),
+                                 volumes=(f"thigh_{s_}", f"shank_{s_}"))
+            c_s = np.min(np.stack(list(cl.values())), axis=0)
+            need = np.clip(LEG_MARGIN + 0.003 - c_s, 0.0, None) * (feet["planted"][s_] > 0.98)
+            if need.max() <= 1e-4:
+                continue
+            changed = True
+            add = _smooth(np.maximum(need * HEEL_GAIN, 0.0), FPS, 0.12)
+            hs = feet.setdefault("heel_sill", {}).get(s_, np.zeros_like(t))
+            feet["heel_sill"][s_] = np.minimum(hs + 1.5 * add, HEEL_MAX)
+        if not changed:
+            break
+        feet_pass(1)
     # legs over the sill: where a swinging leg (thigh, shank, foot) comes within LEG_MARGIN of the
     # sill, lift that foot's path there (smoothly) and let the knee rise with it
     toe_base = {s: tr[f"toe_{s}"].copy() for s in "lr"}
     pole_base = {s: tr[f"poleup_{s}"].copy() for s in "lr"}
     lift = {s: np.zeros_like(t) for s in "lr"}
-    for _ in range(5):
+    for _ in range(SILL_PASSES):
         r_, l_, _ = ducked(lam_t)
         pos_ = _positions(rig, r_, l_)
         changed = False
@@ -402,7 +543,7 @@ def generate_clip(
             if need.max() <= 1e-4:
                 continue
             changed = True
-            lift[s] = lift[s] + _smooth(1.5 * need, FPS, 0.08) / np.maximum(swing, 0.3) * swing
+            lift[s] = lift[s] + _smooth(2.0 * need, FPS, 0.08) / np.maximum(swing, 0.3) * swing
             tr[f"toe_{s}"] = toe_base[s] + np.outer(lift[s], [0.0, 0.0, 1.0])
             tr[f"poleup_{s}"] = pole_base[s] + 0.5 * lift[s]
         if not changed:
@@ -411,6 +552,7 @@ def generate_clip(
     if strict and worst(lam_t)[0] < margin - 1e-4:
         raise RuntimeError(f"{layout.name}/{strategy}/{subject.id}/{trial}: cannot duck under the roof rail")
     lam = float(lam_t.max())
+    lam2 = float(_soft_relu(np.array([lam - 1.0]))[0])
     root, local, diag = ducked(lam_t)
     if layout.door_side == "right":
         root, local = _mirror(root, local)
@@ -426,9 +568,9 @@ def generate_clip(
     info.update(
         {
             "duck_lambda": lam,
-            "duck_neck_deg": float(neck_cap * min(lam, 1.0)),
-            "duck_trunk_deg": float(4.0 * min(lam, 1.0) + 10.0 * max(lam - 1.0, 0.0)),
-            "duck_pelvis_drop": float(drop_cap * (0.5 * min(lam, 1.0) + 1.0 * max(lam - 1.0, 0.0))),
+            "duck_neck_deg": float(neck_cap * (lam - lam2)),
+            "duck_trunk_deg": float(4.0 * (lam - lam2) + 10.0 * lam2),
+            "duck_pelvis_drop": float(drop_cap * (0.5 * (lam - lam2) + 1.0 * lam2)),
             "duck_bumps": [[round(tb, 4), round(lb, 4)] for tb, lb in bumps],
             "pillar_avoidance": float(side_t.max()),
             "sill_lift_m": {s_: float(lift[s_].max()) for s_ in "lr"},
@@ -473,6 +615,45 @@ def _rounded(d):
     return d
 
 
+MAX_ATTEMPTS = 10
+"""Draws per trial in generate_checked before it gives up."""
+
+
+def clip_failures(clip: Clip, layout: Layout, subject: Subject) -> tuple[list[str], dict]:
+    """Names of the physical checks (checks.check_all) a generated clip fails, and the results."""
+    res = checks.check_all(clip.motion.positions, clip.local, subject.stature, layout, FPS, clip.truth)
+    return [k for k, v in res.items() if not v["ok"]], res
+
+
+def generate_checked(
+    layout: Layout, strategy: str, subject: Subject | str, trial: int = 0, max_attempts: int = MAX_ATTEMPTS
+) -> tuple[Clip, list[str]]:
+    """A clip that passes every physical check, by rejection sampling.
+
+    The first draw uses seed_for(...) as generate() does; when the motion fails a check (a foot
+    path that grazes the sill, a joint past its range, ...), the trial is drawn again with the
+    next seed (base 2024 + 7919 k for draw k), up to max_attempts times.  Deterministic: the same
+    arguments always give the same draws.  The draw used is in truth["plan"]["attempt"].
+    Returns (clip, failures): failures is empty unless every draw failed (then the draw with the
+    fewest failed checks is returned).
+    """
+    layout = validate(layout)
+    if isinstance(subject, str):
+        subject = SUBJECTS[subject]
+    best: tuple[int, Clip, list[str]] | None = None
+    for attempt in range(max_attempts):
+        seed = seed_for(layout, strategy, subject, trial, base=2024 + 7919 * attempt)
+        clip = generate_clip(layout, strategy, subject, trial, seed=seed, strict=False)
+        clip.truth["plan"]["attempt"] = attempt
+        fails, _ = clip_failures(clip, layout, subject)
+        if not fails:
+            return clip, []
+        if best is None or len(fails) < best[0]:
+            best = (len(fails), clip, fails)
+    assert best is not None
+    return best[1], best[2]
+
+
 def generate(
     layout: Layout, strategy: str, subject: Subject | str, trial: int = 0, seed: int | None = None
 ) -> tuple[Motion, dict]:
@@ -486,4 +667,4 @@ def generate(
     return clip.motion, clip.truth
 
 
-__all__ = ["generate", "generate_clip", "Clip", "VERSION", "FPS", "GENERATOR", "seed_for", "BVH_ORDER"]
+__all__ = ["generate", "generate_clip", "generate_checked", "clip_failures", "Clip", "VERSION", "FPS", "GENERATOR", "seed_for", "BVH_ORDER"]

@@ -34,6 +34,12 @@ from .anthropometry import RATIOS, Subject
 
 STRATEGIES = ("A_head_first", "B_hips_first")
 
+TIME_SCALE = 1.2
+"""All nominal key times are stretched by this factor (on top of the subject's tempo): with it the
+foot-lift-to-seated phase lasts about 4-6 s, a little under the 6.44 s shortest average whole
+entry (door handling included) of Bodenmiller et al. (SAE 2002-01-0091), and the swings are slow
+enough for joint accelerations of normal, unhurried movement (checks.ACCEL_MAX)."""
+
 
 @dataclass
 class Plan:
@@ -279,11 +285,12 @@ def _time_at(s: float, t_off: float, t_land: float) -> float:
     return float(np.interp(s, minimum_jerk(taus), taus) * (t_land - t_off))
 
 
-def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Plan:
+def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator, knobs: dict | None = None) -> Plan:
+    knobs = knobs or {}
     st = subj.style
     h = subj.stature
     ha = RATIOS["ankle_height"] * h
-    tau = st.tempo * (1.0 + 0.06 * rng.standard_normal())
+    tau = TIME_SCALE * knobs.get("slow", 1.0) * st.tempo * (1.0 + 0.06 * rng.standard_normal())
     T = _Clock(tau, rng)  # noqa: N806
     sx, sy, sz = lay.seat_centre
     seat_hip = sz + RATIOS["seated_hip"] * h
@@ -309,7 +316,9 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     xs = sx + (0.06 + 0.03 * rng.standard_normal()) * k
     centre = np.array([xs, ys, ha])
     ankle0 = {"r": centre + r0 * w / 2, "l": centre - r0 * w / 2}
-    yaw0 = {"r": phi0 - st.toe_out, "l": phi0 + st.toe_out}
+    # the standing (left) foot is already turned out toward car forward: the pelvis turns about
+    # 50-70 deg over it before it leaves, more than hip rotation and foot twist could take
+    yaw0 = {"r": phi0 - st.toe_out, "l": phi0 + st.toe_out + knobs.get("yaw_l", 10.0)}
     toe0 = {s: ankle0[s] + toe_offset_world(subj, yaw0[s]) for s in "lr"}
     for s in "lr":
         toe0[s][2] = RATIOS["toe_height"] * h
@@ -339,7 +348,7 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     p_shift[2] = p0[2] - 0.015
     squat = (0.12 + 0.02 * rng.standard_normal()) * k
     x_duck = sx + (0.17 + 0.02 * rng.standard_normal()) * k
-    p_bent = np.array([x_duck, ys + 0.04 * k, p0[2] - 0.4 * squat])
+    p_bent = np.array([x_duck, ys + 0.04 * k, p0[2] - 0.1 * squat])
     above1 = land1 + np.array([0.0, 0.0, 0.04])
     p_bent = feasible_pelvis(p_bent, phi_bent, [("l", ankle0["l"]), ("r", above1), ("r", land1)], subj, 0.95)
     p_hc = np.array([x_duck - 0.02 * k, -0.16 * k + 0.015 * rng.standard_normal(), p0[2] - squat])
@@ -433,7 +442,7 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
         (t_end, 6.0),
     ]
     twist = [(0.0, 0.0), (t_bent, -6.0), (t_hc, -8.0), (t_touch, -3.0), (t_up, 0.0), (t_end, 0.0)]
-    clear = 0.05 + 0.5 * st.knee_lift + 0.006 * rng.standard_normal()
+    clear = 0.035 + 0.5 * st.knee_lift + 0.006 * rng.standard_normal()
     foot_r = _swing_keys(
         lay,
         subj,
@@ -499,12 +508,13 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     return Plan("A_head_first", t_end, keys, (t_off1, t_h1), info)
 
 
-def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Plan:
+def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator, knobs: dict | None = None) -> Plan:
+    knobs = knobs or {}
     st = subj.style
     h = subj.stature
     ha = RATIOS["ankle_height"] * h
     k = subj.leg / 0.8575
-    tau = st.tempo * (1.0 + 0.06 * rng.standard_normal())
+    tau = TIME_SCALE * knobs.get("slow", 1.0) * st.tempo * (1.0 + 0.06 * rng.standard_normal())
     T = _Clock(tau, rng)  # noqa: N806
     end = _seated_end(lay, subj, rng)
     sx, sy, sz = lay.seat_centre
@@ -594,7 +604,7 @@ def plan_hips_first(lay: Layout, subj: Subject, rng: np.random.Generator) -> Pla
     neck = st.neck_flex * (1.0 + 0.1 * rng.standard_normal())
     necks = [(0.0, 2.0), (t_turn, 2.0), (t_touch, neck), (t_settle, neck), (t_up, 6.0), (t_end, 6.0)]
     twist = [(0.0, 0.0), (t_touch, -6.0), (t_settle, 0.0), (t_end, 0.0)]
-    clear = 0.08 + 0.5 * st.knee_lift + 0.006 * rng.standard_normal()
+    clear = 0.045 + 0.5 * st.knee_lift + 0.006 * rng.standard_normal()
     keys = {"pelvis": pelvis, "yaw": yaw, "lean": lean, "tilt": tilt, "neck": necks, "twist": twist}
     for s in "lr":
         fk = _swing_keys(
