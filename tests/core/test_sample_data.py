@@ -333,21 +333,24 @@ def _lateral_travel(positions: np.ndarray) -> float:
 
 @pytest.mark.parametrize("strategy", ["A_head_first", "B_hips_first"])
 def test_wider_sill_more_lateral_pelvis_travel(strategy):
-    """The same subject, strategy and trial on car1 and on car1 with a 0.25 m sill (instead of 0.12 m):
-    the pelvis travels further across the car (Causse et al. 2012: a wider sill mainly adds lateral
-    pelvis travel).  Generated here (the sample set has one sill width); every draw passes the checks."""
+    """The same subject, strategy and trial on car1 (0.12 m sill) and on car1 with a 0.25 m sill: the
+    pelvis travels further across the car (y), as Causse et al. (2012) report for wider sills.  As in a
+    real car body, the wider sill keeps the seat at the same distance from the sill's inner edge (the
+    seat moves inboard by the extra 0.13 m).  Generated here (the sample set has one sill width), and
+    both motions must pass every physical check."""
     from ingress_addon.core.ingress_gen import SUBJECTS, generate_checked
     from ingress_addon.core.layout import with_values
 
     base = PRESETS["car1_small_wagon"]
-    wide = with_values(base, name="car1_wide_sill", sill_width=0.25)
+    extra = 0.25 - base.sill_width
+    wide = with_values(base, name="car1_wide_sill", sill_width=0.25, seat_inboard=base.seat_inboard + extra)
     travel = {}
     for lay in (base, wide):
         c, fails = generate_checked(lay, strategy, SUBJECTS["M50"], 0)
         assert not fails, (lay.name, fails)
         travel[lay.sill_width] = _lateral_travel(c.motion.positions)
     msg = f"{strategy} M50 t0: pelvis lateral travel {travel} (m, by sill width)"
-    assert travel[0.25] > travel[0.12] + 0.02, msg
+    assert travel[0.25] > travel[0.12] + 0.05, msg
 
 
 def test_strategies_not_tied_to_car_or_subject():

@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 from ..layout import Layout, validate
 from ..skeleton import JOINTS, Motion
 from . import body, checks, truth
-from .anthropometry import SUBJECTS, Subject
+from .anthropometry import RATIOS, SUBJECTS, Subject
 from .bvh_out import bvh_text, channels_fk, to_channels
 from .kinematics import leg_ik, mirror_rotation, normalize, rot_x, rot_y, rot_z
 from .rig import BVH_ORDER, build_rig
@@ -142,6 +142,9 @@ def build_local(
     diag = {}
     for s in ("l", "r"):
         r_f = rot_z(rad(tr[f"yaw_{s}"] + 90.0)) @ rot_x(rad(tr[f"pitch_{s}"] + feet["heel"][s]))
+        roll = feet.get("roll", {}).get(s)
+        if roll is not None:  # a planted foot with the heel up may roll about its long axis
+            r_f = r_f @ rot_y(rad(roll))
         if feet["swing_delta"][s] is not None:
             r_f = r_f @ Rotation.from_rotvec(feet["swing_delta"][s]).as_matrix()
         pw = feet["planted"][s][:, None]
@@ -183,10 +186,20 @@ def knee_min_distance(subj: Subject) -> float:
 ELBOW_MAX = 135.0
 """The arms bend with the trunk (hands kept in front of the chest) up to about this elbow flexion."""
 HIP_ROT_PLAN = 44.0
+HIP_FLEX_PLAN = 126.0
+ANKLE_TWIST_PLAN = 36.0
+"""Largest foot twist (deg) about the shank the generator lets a planted foot reach (checks: 40)."""
+TWIST_SIGN = -1.0
+ANKLE_INV_PLAN = 32.0
+ROLL_SIGN = -1.0
+"""Largest hip flexion (deg) the generator lets a leg reach (checks range: 130)."""
 """Largest hip axial rotation (deg) the generator lets a leg reach (checks range: +-50)."""
 POLE_SIGN = 1.0
 
 SILL_PASSES = 10
+NECK_DUCK = 50.0
+"""Neck + head flexion (deg) a subject adds per unit of ducking, times the subject's neck share
+(0.6-0.75): the neck takes the first and largest part of a lower roof (Causse et al. 2012)."""
 DUCK_FALLBACK_MARGIN = 0.010
 """Head/trunk clearance (m) to the roof rail the ducking settles for where the subject's own margin
 cannot be had (a tall subject under a low rail); the checks require 5 mm."""
@@ -322,13 +335,14 @@ def generate_clip(
     # lam(t) is a sum of bumps placed where the head/upper body comes closest to the frame; per unit
     # of lam up to 1 mostly the neck flexes, beyond 1 the trunk bends and the knees lower the pelvis.
     st = subject.style
-    neck_cap = 40.0 * st.neck_share
+    neck_cap = NECK_DUCK * st.neck_share
     margin = st.head_margin + 0.004 * rng.standard_normal()
     drop_cap = plan.info.get("duck_drop", 1.0) * 0.05 * subject.stature / 1.75
     half = 0.7 * plan.info["tempo"]
     dw = plan.info.get("drop_window")
     drop_ok = np.ones_like(t) if dw is None else duck_window(t, dw[0], dw[1], 0.25 * plan.info["tempo"])
 
+    tilt_extra = np.zeros_like(t)  # posterior pelvis roll where a hip would flex past HIP_FLEX_PLAN
     side_t = np.zeros_like(t)  # pillar avoidance: 0..1, turns the heading toward the car and shifts
     tr0 = {k: v.copy() for k, v in tr.items()}  # the pelvis rearward near the front pillar
 
@@ -343,6 +357,7 @@ def generate_clip(
         a1 = lam_t - a2
         side = side_t if side is None else side
         tr["yaw"] = tr0["yaw"] - 25.0 * side
+        tr["tilt"] = tr0["tilt"] + tilt_extra
         tr["pelvis"] = tr0["pelvis"] + np.outer(side, [0.06, 0.0, 0.0])
         return build_local(
             tr,
@@ -498,6 +513,45 @@ def generate_clip(
             feet_pass(1)
 
     fix_hip_rotation(6)
+
+    # a planted foot whose heel is up pivots on its ball where the ankle would twist past
+    # ANKLE_TWIST_PLAN (the trailing leg of a tall subject while the hips go far in)
+    ha = RATIOS["ankle_height"] * subject.stature
+    for _ in range(5):
+        r_, l_, _ = ducked(lam_t)
+        pos_ = _positions(rig, r_, l_)
+        ang = checks.joint_angles(l_)
+        worst_exc = 0.0
+        for s_ in "lr":
+            tw_a = ang[f"ankle_{s_}"]["twist"]
+            exc = tw_a - np.clip(tw_a, -ANKLE_TWIST_PLAN, ANKLE_TWIST_PLAN)
+            an = pos_[:, JOINTS.index(f"ankle_{s_}")]
+            sup = np.where(an[:, 1] >= lay_c.sill_width, lay_c.floor_height, 0.0)
+            heel_up = np.clip((an[:, 2] - ha - sup - 0.015) / 0.01, 0.0, 1.0) * (feet["planted"][s_] > 0.5)
+            exc = exc * heel_up
+            worst_exc = max(worst_exc, float(np.abs(exc).max()))
+            tr[f"yaw_{s_}"] = tr[f"yaw_{s_}"] + TWIST_SIGN * _smooth(1.2 * exc, FPS, 0.08) * heel_up
+            inv = ang[f"ankle_{s_}"]["inversion"]
+            exc_i = (inv - np.clip(inv, -ANKLE_INV_PLAN, ANKLE_INV_PLAN)) * heel_up
+            worst_exc = max(worst_exc, float(np.abs(exc_i).max()))
+            rl = feet.setdefault("roll", {}).setdefault(s_, np.zeros_like(t))
+            sgn = 1.0 if s_ == "l" else -1.0
+            feet["roll"][s_] = rl + ROLL_SIGN * sgn * _smooth(1.2 * exc_i, FPS, 0.08) * heel_up
+        if worst_exc < 0.3:
+            break
+        feet_pass(1)
+
+    # deep hip flexion (tall subject, low seat, trunk bent forward): the pelvis rolls back (the
+    # lumbar and thoracic spine keep most of the trunk's lean, see build_local) instead
+    for _ in range(4):
+        r_, l_, _ = ducked(lam_t)
+        ang = checks.joint_angles(l_)
+        flex = np.maximum(ang["hip_l"]["flexion"], ang["hip_r"]["flexion"])
+        exc = np.clip(flex - HIP_FLEX_PLAN, 0.0, None)
+        if exc.max() < 0.2:
+            break
+        tilt_extra = tilt_extra - _smooth(1.3 * exc, FPS, 0.12) - 0.3 * (exc > 0)
+        tilt_extra = _smooth(tilt_extra, FPS, 0.05)
 
     # sitting down close to the sill (hips first, short legs): where a thigh or shank of a planted
     # leg comes within LEG_MARGIN of the sill, that heel rises (the foot pivots on its ball), which

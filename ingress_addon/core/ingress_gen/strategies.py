@@ -312,7 +312,7 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator, knobs:
     phi0 = st.facing_a + 4.0 * rng.standard_normal()
     f0, r0 = heading(phi0), right_of(phi0)
     w = st.stance_width * (1.0 + 0.08 * rng.standard_normal())
-    ys = -(0.44 + st.stance_distance + 0.02 * rng.standard_normal()) * k
+    ys = -(0.44 + st.stance_distance + 0.02 * rng.standard_normal()) * k * knobs.get("stance_scale", 1.0)
     xs = sx + (0.06 + 0.03 * rng.standard_normal()) * k
     centre = np.array([xs, ys, ha])
     ankle0 = {"r": centre + r0 * w / 2, "l": centre - r0 * w / 2}
@@ -326,7 +326,7 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator, knobs:
     # times (nominal seconds, scaled by tempo)
     t_hr1, t_off1, t_land1 = T(0.40), T(0.62), T(1.45)
     t_bent, t_hc = T(1.15), T(1.50)
-    t_h1, t_off2 = T(1.85), T(2.05)
+    t_h1, t_off2 = T(1.85), T(1.85 + knobs.get("off2_delay", 0.20))
     t_land2 = T(2.90)
     t_ap2, t_touch = t_off2 + 0.45 * (t_land2 - t_off2), t_land2 - 0.12 * tau
     t_settle, t_up, t_end = T(3.20), T(3.55), T(4.00)
@@ -357,7 +357,7 @@ def plan_head_first(lay: Layout, subj: Subject, rng: np.random.Generator, knobs:
     ph = np.array([sx + 0.02 * k, 0.05, p_hc[2] + 0.03])
     ph = feasible_pelvis(ph, phi_h1, both, subj, 0.965)
     phi_off2 = phi_bent + 0.45 * dphi
-    po2 = np.array([sx + 0.01, 0.13, ph[2]])
+    po2 = np.array([sx + 0.01, knobs.get("po2_y", 0.13), ph[2]])
     po2 = feasible_pelvis(po2, phi_off2, both, subj, 0.985)
     pt = np.array([sx + 0.01, sy - 0.13, seat_hip])
     p_ap2 = np.array([sx + 0.01, 0.5 * (po2[1] + pt[1]), max(seat_hip + 0.11, 0.5 * (po2[2] + seat_hip))])
