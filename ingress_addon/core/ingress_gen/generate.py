@@ -197,7 +197,7 @@ ROLL_SIGN = -1.0
 POLE_SIGN = 1.0
 
 SILL_PASSES = 10
-NECK_DUCK = 50.0
+NECK_DUCK = 58.0
 """Neck + head flexion (deg) a subject adds per unit of ducking, times the subject's neck share
 (0.6-0.75): the neck takes the first and largest part of a lower roof (Causse et al. 2012)."""
 DUCK_FALLBACK_MARGIN = 0.010
