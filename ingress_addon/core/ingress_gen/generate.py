@@ -670,13 +670,19 @@ def _rounded(d):
 
 
 MAX_ATTEMPTS = 10
+STRATEGY_LEAD_MIN = 5
+"""A draw is kept only if the strategy shows clearly: in A the head crosses the door plane at least
+this many frames (83 ms at 60 Hz) before the first hip, in B at least this many after the second hip."""
 """Draws per trial in generate_checked before it gives up."""
 
 
 def clip_failures(clip: Clip, layout: Layout, subject: Subject) -> tuple[list[str], dict]:
     """Names of the physical checks (checks.check_all) a generated clip fails, and the results."""
     res = checks.check_all(clip.motion.positions, clip.local, subject.stature, layout, FPS, clip.truth)
-    return [k for k, v in res.items() if not v["ok"]], res
+    fails = [k for k, v in res.items() if not v["ok"]]
+    if res["strategy"].get("ok") and res["strategy"]["lead_frames"] < STRATEGY_LEAD_MIN:
+        fails.append("strategy_lead")
+    return fails, res
 
 
 def generate_checked(
