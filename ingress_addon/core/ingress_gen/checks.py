@@ -32,11 +32,24 @@ CLEARANCE_MIN = 0.005
 PENETRATION_MAX = 0.005
 SLIDE_MAX = 0.010
 ACCEL_MAX = 60.0
-"""m/s^2 for any joint: in normal walking the toe and heel reach about 50-60 m/s^2 around toe-off and heel
-strike (Winter 2009, ch. 2 data); ingress is slower than gait, so this bounds jumps, not normal swing."""
+"""m/s^2 for any joint (the bound of the smoothness check): in normal walking the toe and heel
+reach about 50-60 m/s^2 around toe-off and heel strike (Winter 2009, ch. 2 data); ingress is slower
+than gait, so a real, unhurried ingress stays below it and a frame-to-frame speed jump does not."""
 
 JOINT_RANGES: dict[str, dict[str, tuple[float, float]]] = {
-    # normal active ranges of motion, degrees (AAOS / Kapandji style values, rounded outward a little)
+    # Normal ranges of motion, degrees.  Sources: American Academy of Orthopaedic Surgeons, *The
+    # Clinical Measurement of Joint Motion* (Greene & Heckman 1994; active ROM of adults): hip flexion
+    # 120 (knee flexed), extension 20-30, abduction 45, adduction 30, internal/external rotation 45;
+    # knee flexion 135; ankle dorsiflexion 20, plantarflexion 50, inversion 35; elbow flexion 150;
+    # shoulder flexion 180, extension 60.  Kapandji, *The Physiology of the Joints* (vol. 2-3): hip
+    # flexion 120 active / 140 passive with the knee flexed, lateral rotation up to 60, knee flexion
+    # 140 active / 160 passive.  Spine, neck and head limits are generous round values (the
+    # generator's trunk and neck stay far inside them, see sample_data/README.md).
+    # Where the two differ the larger value is used, rounded outward by at most 10 deg (hip flexion
+    # 130, knee 150, hip rotation 50, dorsiflexion 30); the generator plans inside tighter limits
+    # (generate.KNEE_MAX 135, HIP_FLEX_PLAN 126, HIP_ROT_PLAN 44, ANKLE_TWIST_PLAN 36, ...).
+    # "twist" of the ankle is the foot's rotation about the shank axis (not in the tables; 40 is the
+    # sum of the small talocrural and subtalar contributions, a generator choice).
     "knee": {"flexion": (-1.0, 150.0)},
     "hip": {"flexion": (-20.0, 130.0), "abduction": (-30.0, 45.0), "rotation": (-50.0, 50.0)},
     "ankle": {"plantarflexion": (-30.0, 50.0), "inversion": (-35.0, 35.0), "twist": (-40.0, 40.0)},
