@@ -266,7 +266,8 @@ def solve_feet(t: np.ndarray, plan: Plan, pose: tuple, feet: dict, tr_yaw: dict,
         feet["heel_ground"][s] = heel_g
         extra_floor = _smooth(need * (t >= t_land), FPS, 0.12) * (t >= t_land)
         heel_s = feet.setdefault("heel_sill", {}).get(s, 0.0)
-        feet["heel"][s] = np.maximum(np.maximum(feet["heel"][s] * (t >= t_land), extra_floor), heel_g + heel_s)
+        landed_heel = np.maximum(feet["heel"][s] * (t >= t_land), extra_floor)
+        feet["heel"][s] = np.maximum(landed_heel, heel_g + heel_s)
         # swing: turn the planned foot orientation toward R_shank Rx(SWING_ANKLE), weight 1 - planted
         # mid-swing the foot lines up with the shank (no twist or inversion) and takes a pitch
         # between its planned one and the relaxed hang (SWING_RELAX of the way)
@@ -727,4 +728,5 @@ def generate(
     return clip.motion, clip.truth
 
 
-__all__ = ["generate", "generate_clip", "generate_checked", "clip_failures", "Clip", "VERSION", "FPS", "GENERATOR", "seed_for", "BVH_ORDER"]
+__all__ = ["generate", "generate_clip", "generate_checked", "clip_failures", "Clip", "VERSION", "FPS",
+           "GENERATOR", "seed_for", "BVH_ORDER"]
