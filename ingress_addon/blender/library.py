@@ -469,14 +469,19 @@ _HANDLERS = (
 
 # Active motion and poses --------------------------------------------------------------------------
 
-def set_active_motion(scene: bpy.types.Scene, action: bpy.types.Action) -> None:
-    """Show a motion: on its armature, placed, with the scene's frame rate, range and markers."""
+def _motion_and_armature(action: bpy.types.Action):
+    """(action.ingress, its armature object); LibraryError when it is not a usable library motion."""
     if not is_motion(action):
         raise LibraryError(f"'{getattr(action, 'name', action)}' is not a library motion")
-    ing = action.ingress
-    ob = ing.armature
+    ob = action.ingress.armature
     if ob is None:
         raise LibraryError(f"motion '{action.name}' has lost its armature")
+    return action.ingress, ob
+
+
+def set_active_motion(scene: bpy.types.Scene, action: bpy.types.Action) -> None:
+    """Show a motion: on its armature, placed, with the scene's frame rate, range and markers."""
+    ing, ob = _motion_and_armature(action)
     _assign_action(ob, action)
     ob.matrix_world = Matrix(placement_matrix(action).tolist())
     fps = ing.fps
@@ -592,12 +597,7 @@ def pose_points(ob: bpy.types.Object, action: bpy.types.Action, frames: np.ndarr
 
 def motion_positions(action: bpy.types.Action) -> Motion:
     """The library motion as a core Motion (metres, Z up, add-on frame) from its F-curves."""
-    if not is_motion(action):
-        raise LibraryError(f"'{getattr(action, 'name', action)}' is not a library motion")
-    ing = action.ingress
-    ob = ing.armature
-    if ob is None:
-        raise LibraryError(f"motion '{action.name}' has lost its armature")
+    ing, ob = _motion_and_armature(action)
     mapping = json.loads(ing.mapping_json)["joints"]
     frames = ing.frame_start + np.arange(ing.frames, dtype=float)
     points = pose_points(ob, action, frames)

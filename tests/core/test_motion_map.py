@@ -6,28 +6,20 @@ import json
 
 import numpy as np
 import pytest
+from _poses import standing
 
 from ingress_addon.core import gplvm, motion_map
 from ingress_addon.core.features import MOTION_DIM
 from ingress_addon.core.motion_map import MapInputError, MotionEntry
 from ingress_addon.core.skeleton import EVENTS, JOINTS, Motion
 
-STANDING = {
-    "pelvis": (0, 0, 1.00), "spine": (0, 0, 1.10), "chest": (0, 0, 1.30), "neck": (0, 0, 1.50),
-    "head": (0, 0, 1.60), "head_top": (0, 0, 1.75),
-    "hip_l": (0, 0.1, 0.95), "knee_l": (0, 0.1, 0.52), "ankle_l": (0, 0.1, 0.08), "toe_l": (0.15, 0.1, 0.0),
-    "hip_r": (0, -0.1, 0.95), "knee_r": (0, -0.1, 0.52), "ankle_r": (0, -0.1, 0.08),
-    "toe_r": (0.15, -0.1, 0.0),
-    "shoulder_l": (0, 0.2, 1.45), "elbow_l": (0, 0.2, 1.15), "wrist_l": (0, 0.2, 0.9),
-    "shoulder_r": (0, -0.2, 1.45), "elbow_r": (0, -0.2, 1.15), "wrist_r": (0, -0.2, 0.9),
-}
 EVENT_FRAMES = {e: 2 + 3 * k for k, e in enumerate(EVENTS)}
 
 
 def synthetic_motion(seed: int, group: int, frames: int = 30) -> Motion:
     """A jittered standing pose; group 1 leans the trunk and bends the knees (a distinct 'strategy')."""
     rng = np.random.default_rng(seed)
-    base = np.array([STANDING[j] for j in JOINTS], dtype=float)
+    base = standing()
     if group == 1:
         upper = [JOINTS.index(j) for j in ("chest", "neck", "head", "head_top", "shoulder_l", "elbow_l",
                                           "wrist_l", "shoulder_r", "elbow_r", "wrist_r")]
