@@ -275,7 +275,15 @@ def stale_reasons(scene: Any) -> list[str]:
     mmap = load_map(scene)
     if mmap is None:
         return []
-    return mmap.stale_reasons(current_stamps(scene))
+    from . import library
+
+    # Labels do not move the map, but its colours, legend and group centres come from them.
+    labels = {a.name: a.ingress.strategy for a in library.library_actions()}
+    relabelled = [m for m, lab in zip(mmap.ids, mmap.labels) if m in labels and labels[m] != lab]
+    reasons = mmap.stale_reasons(current_stamps(scene))
+    if relabelled:
+        reasons.append(f"strategy label changed on {len(relabelled)} motion(s): {', '.join(relabelled)}")
+    return reasons
 
 
 # ------------------------------------------------------------------------------------------

@@ -117,6 +117,19 @@ def test_stale_after_event_change_and_fresh_after_retraining(trained, motions, l
     assert map_model.stale_reasons(scene) == []
 
 
+def test_stale_after_a_strategy_label_change(trained, motions, library):
+    scene = bpy.context.scene
+    action = motions[1]
+    old = action.ingress.strategy
+    action.ingress.strategy = "C_custom"
+    assert map_model.stale_reasons(scene) == [f"strategy label changed on 1 motion(s): {action.name}"]
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    assert map_model.stale_reasons(scene) == []
+    assert "C_custom" in map_model.load_map(scene).group_centres()
+    action.ingress.strategy = old
+    assert map_model.stale_reasons(scene) != []
+
+
 def test_stale_after_motion_removed_or_added(trained, motions, library):
     scene = bpy.context.scene
     name = motions[0].name
