@@ -480,8 +480,15 @@ def _motion_and_armature(action: bpy.types.Action):
 
 
 def set_active_motion(scene: bpy.types.Scene, action: bpy.types.Action) -> None:
-    """Show a motion: on its armature, placed, with the scene's frame rate, range and markers."""
+    """Show a motion: on its armature, placed, with the scene's frame rate, range and markers.
+
+    The library's other armatures are hidden (viewport and render), so that one person gets into
+    the car at a time; the user's own objects are not touched.
+    """
     ing, ob = _motion_and_armature(action)
+    for other in {a.ingress.armature for a in library_actions()} - {ob, None}:
+        other.hide_viewport = other.hide_render = True
+    ob.hide_viewport = ob.hide_render = False
     _assign_action(ob, action)
     ob.matrix_world = Matrix(placement_matrix(action).tolist())
     fps = ing.fps

@@ -268,8 +268,12 @@ def test_switching_the_active_motion(library, fresh_scene, cmu_path):
     assert lib.active_action == sample and scene.render.fps == 60
     frames = {m.name: m.frame for m in scene.timeline_markers}
     assert frames[library.marker_name("foot1_off")] == library.event_frames(sample)["foot1_off"] + 1
+    assert not sample.ingress.armature.hide_viewport and cmu.ingress.armature.hide_viewport
     bpy.ops.ingress.set_active_motion(action=cmu.name)
     assert lib.active_action == cmu and scene.render.fps == 120
+    # only the active motion's armature is shown
+    assert sample.ingress.armature.hide_viewport and sample.ingress.armature.hide_render
+    assert not cmu.ingress.armature.hide_viewport and not cmu.ingress.armature.hide_render
     names = {m.name for m in scene.timeline_markers}
     assert library.marker_name("foot1_land") not in names  # missing events get no marker
 
