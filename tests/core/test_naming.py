@@ -92,25 +92,16 @@ def test_mixamo_names():
     assert m.joints["shoulder_l"] == "mixamorig:LeftArm"
 
 
+L_PREFIXED = ("Hips", "Spine", "Chest", "Neck", "Head", "L_Thigh", "L_Knee", "L_Ankle", "L_Toe",
+              "R_Thigh", "R_Knee", "R_Ankle", "R_Toe")
+"""A generic L_/R_ skeleton with only the required joints."""
+
+
 @pytest.mark.parametrize(
     "names, expect",
     [
         (
-            [
-                "Hips",
-                "Spine",
-                "Chest",
-                "Neck",
-                "Head",
-                "L_Thigh",
-                "L_Knee",
-                "L_Ankle",
-                "L_Toe",
-                "R_Thigh",
-                "R_Knee",
-                "R_Ankle",
-                "R_Toe",
-            ],
+            L_PREFIXED,
             {"hip_l": "L_Thigh", "ankle_r": "R_Ankle", "chest": "Chest"},
         ),
         (
@@ -313,21 +304,7 @@ def test_override_errors():
 
 
 def test_optional_joints_may_be_unmapped():
-    names = [
-        "Hips",
-        "Spine",
-        "Chest",
-        "Neck",
-        "Head",
-        "L_Thigh",
-        "L_Knee",
-        "L_Ankle",
-        "L_Toe",
-        "R_Thigh",
-        "R_Knee",
-        "R_Ankle",
-        "R_Toe",
-    ]
+    names = list(L_PREFIXED)
     m = map_skeleton(names)
     assert "shoulder_l" in m.missing_optional and "head_top" in m.missing_optional
     m2 = map_skeleton(MIXAMO, {"head_top": ""})
