@@ -1,4 +1,4 @@
-"""Agreement of the event detector (core/events.py) with the sample data's ground truth under what
+"""Agreement of the event detector (core/feature/events.py) with the sample data's ground truth under what
 real captures do to the data; writes benchmarks/results/events.md.
 
     python benchmarks/bench_events.py [--data sample_data] [--every 1]
@@ -31,9 +31,9 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from ingress_addon.core.capture import load_capture  # noqa: E402
-from ingress_addon.core.events import detect_events  # noqa: E402
-from ingress_addon.core.skeleton import EVENTS, Motion  # noqa: E402
+from ingress_addon.core.body.skeleton import EVENTS, Motion  # noqa: E402
+from ingress_addon.core.feature.events import detect_events  # noqa: E402
+from ingress_addon.core.io.capture import load_capture  # noqa: E402
 
 
 def resample(pos: np.ndarray, fps: float, rate: float) -> np.ndarray:
@@ -92,7 +92,7 @@ def main() -> int:
         "# Event detection vs the sample data's contact truth (benchmarks/bench_events.py)",
         "",
         f"{datetime.date.today().isoformat()}, {len(caps)} clips x 8 events per condition.  Truth: the foot "
-        "volume touching its support (tools/ingress_gen/truth.py); detector: core/events.py "
+        "volume touching its support (tools/ingress_gen/truth.py); detector: core/feature/events.py "
         "(EventParams defaults).  Errors in 60 Hz frames (16.7 ms).",
         "",
         "| condition | within 1 | within 2 | within 3 | worst | missing | median signed error per event "

@@ -1,4 +1,4 @@
-"""Benchmark of ingress_addon.core.gplvm against GPy's GPLVM; writes benchmarks/results/gplvm.md.
+"""Benchmark of ingress_addon.core.map.gplvm against GPy's GPLVM; writes benchmarks/results/gplvm.md.
 
 Run it in a venv with benchmarks/requirements.txt installed (GPy is a benchmark-only dependency;
 the add-on and its tests never import it)::
@@ -56,8 +56,8 @@ import scipy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from ingress_addon.core import gplvm  # noqa: E402
-from ingress_addon.core.gplvm import GPLVM, loo_nn_errors, pca, variance_grid  # noqa: E402
+from ingress_addon.core.map import gplvm  # noqa: E402
+from ingress_addon.core.map.gplvm import GPLVM, loo_nn_errors, pca, variance_grid  # noqa: E402
 
 OIL = ROOT / "tests" / "data" / "oilflow"
 PRIOR = 0.01  # the gplvm default prior precision
@@ -224,7 +224,7 @@ def main() -> None:
     d100 = np.load(OIL / "oil_100.npz")
     y100, lab100 = d100["Y"], d100["labels"]
 
-    out("# GPLVM benchmark (ingress_addon.core.gplvm vs GPy)")
+    out("# GPLVM benchmark (ingress_addon.core.map.gplvm vs GPy)")
     out()
     out(f"- date: {datetime.datetime.now().astimezone().isoformat(timespec='seconds')}")
     out(f"- machine: {cpu_name()}, {os.cpu_count()} cores, {platform.platform()}")

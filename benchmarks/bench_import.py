@@ -93,7 +93,7 @@ def main() -> int:
     import addon_utils
 
     import ingress_addon
-    from ingress_addon.core.bvh import read_bvh
+    from ingress_addon.core.io.bvh import read_bvh
 
     addon_utils.enable("io_anim_bvh", default_set=True)
     ingress_addon.register()

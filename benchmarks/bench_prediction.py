@@ -6,7 +6,7 @@ error over normalised time (64 samples) against each held-out trial (mean over t
 All methods go through the same constraint step for the held-out layout and the subject's own body
 (synthesis' Synthesizer, issue 10: retarget, event-aligned blend, contacts, lengths, collisions):
 
-* prediction: the GP over layout space (core.predict, default settings), same subject and strategy;
+* prediction: the GP over layout space (core.synthesis.predict, default settings), same subject and strategy;
 * prediction, linear: the same, but letting the GP weights extrapolate linearly outside the captured
   range (the default blends at the nearest point of the captured range);
 * nearest car: the same subject and strategy in the captured car nearest in (scaled) layout space;
@@ -28,10 +28,10 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from ingress_addon.core import predict as core_predict  # noqa: E402
-from ingress_addon.core.motion_map import build_training_set, entry_from_motion, train_map  # noqa: E402
-from ingress_addon.core.skeleton import Motion  # noqa: E402
-from ingress_addon.core.synthesis import synthesize_weighted  # noqa: E402
+from ingress_addon.core.body.skeleton import Motion  # noqa: E402
+from ingress_addon.core.map.motion_map import build_training_set, entry_from_motion, train_map  # noqa: E402
+from ingress_addon.core.synthesis import predict as core_predict  # noqa: E402
+from ingress_addon.core.synthesis.synthesizer import synthesize_weighted  # noqa: E402
 
 METHODS = ("prediction", "prediction_linear", "nearest_car", "map_centre")
 

@@ -86,8 +86,8 @@ def main() -> int:
 
     import ingress_addon
     from ingress_addon.blender import render
-    from ingress_addon.core.capture import load_capture
-    from ingress_addon.core.review import ReviewMotion
+    from ingress_addon.core.io.capture import load_capture
+    from ingress_addon.core.review.clip import ReviewMotion
 
     ingress_addon.register()
     try:

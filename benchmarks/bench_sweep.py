@@ -18,9 +18,9 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from ingress_addon.core import layout as core_layout  # noqa: E402
-from ingress_addon.core import predict as core_predict  # noqa: E402
-from ingress_addon.core import sweep as core_sweep  # noqa: E402
+from ingress_addon.core.car import layout as core_layout  # noqa: E402
+from ingress_addon.core.review import sweep as core_sweep  # noqa: E402
+from ingress_addon.core.synthesis import predict as core_predict  # noqa: E402
 
 
 def speed(chunk: int = 300) -> tuple[list[float], list[float], list[float]]:
@@ -84,7 +84,7 @@ def memory(designs_d: int, designs_s: int, jobs: int) -> tuple[int, float, float
 
 
 def main() -> int:
-    from ingress_addon.core.motion_map import limit_blas_threads
+    from ingress_addon.core.map.motion_map import limit_blas_threads
 
     limit_blas_threads(1)  # one core, as a sweep worker
     out = os.path.join(ROOT, "benchmarks", "results", "sweep.md")
@@ -109,10 +109,10 @@ def main() -> int:
         "as an adverb) through synthesis' constraint step (issue 10's Synthesizer: retarget, event-aligned "
         "blend, contacts, link lengths, collisions with the design's mock-up) at "
         f"{core_sweep.SWEEP_FPS:g} fps; the minimum clearance of every body volume to every obstacle "
-        "(core.clearance, exact, on the frames a lower bound cannot rule out), the head's clearance to "
+        "(core.car.clearance, exact, on the frames a lower bound cannot rule out), the head's clearance to "
         "the roof parts, peak trunk and neck flexion "
-        "(core.angles).  A worker prepares one synthesiser per strategy x stature and moves it to each "
-        "design's layout (core.predict.relayout, exact).",
+        "(core.body.angles).  A worker prepares one synthesiser per strategy x stature and moves it to each "
+        "design's layout (core.synthesis.predict.relayout, exact).",
         "",
         f"- speed, one process (one core, BLAS limited to one thread), 3 chunks of 300 designs: median "
         f"{statistics.median(wall):.0f} designs/min by the wall clock (runs: "

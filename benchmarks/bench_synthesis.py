@@ -24,10 +24,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ingress_addon.core import checks  # noqa: E402
-from ingress_addon.core.capture import load_capture  # noqa: E402
-from ingress_addon.core.motion_map import build_training_set, entry_from_motion, train_map  # noqa: E402
-from ingress_addon.core.synthesis import (  # noqa: E402
+from ingress_addon.core.io.capture import load_capture  # noqa: E402
+from ingress_addon.core.map.motion_map import build_training_set, entry_from_motion, train_map  # noqa: E402
+from ingress_addon.core.review import checks  # noqa: E402
+from ingress_addon.core.synthesis.synthesizer import (  # noqa: E402
     SynthesisModel,
     exemplar_from_motion,
     synthesize_at,

@@ -184,7 +184,7 @@ def check_zip(zip_path: Path, expected_wheels: list[str]) -> None:
     """A built zip: manifest at the root, package __init__.py, and exactly its platform's wheels."""
     with zipfile.ZipFile(zip_path) as zf:
         names = set(zf.namelist())
-        for required in ("blender_manifest.toml", "__init__.py", "core/layout.py", "blender/__init__.py"):
+        for required in ("blender_manifest.toml", "__init__.py", "core/car/layout.py", "blender/__init__.py"):
             if required not in names:
                 raise BuildError(f"{zip_path.name}: missing {required}")
         if any("__pycache__" in n for n in names):

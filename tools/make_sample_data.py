@@ -7,7 +7,7 @@
     python tools/make_sample_data.py --strict        # fail (exit 1) if any clip fails a check
 
 Every clip is drawn with generate_checked: a trial whose motion fails one of the physical checks
-(tools/ingress_gen/checks.py, on top of ingress_addon.core.checks) is drawn again with the next
+(tools/ingress_gen/checks.py, on top of ingress_addon.core.review.checks) is drawn again with the next
 seed (at most MAX_ATTEMPTS draws); the draw
 used is recorded in the sidecar (plan.attempt) and in index.json.
 Needs only numpy and scipy.  Same code + same numpy/scipy -> byte-identical files (also with
@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 from ingress_gen import GENERATOR, STRATEGIES, SUBJECTS, generate_checked  # noqa: E402
 
-from ingress_addon.core.layout import PRESETS  # noqa: E402
+from ingress_addon.core.car.layout import PRESETS  # noqa: E402
 
 TRIALS = 2
 

@@ -7,7 +7,7 @@
 //   review-ID     sweep --out OUT --review ID    the design's predicted motion (BVH) and report (after plan)
 //   clip-ID       Blender: render OUT/review/design_ID/design.bvh --out .../clip.mp4 (after review-ID)
 //   merge         sweep --merge OUT              OUT/sweep.csv and the heat maps (after every chunk)
-// The design count (and so the chunk count) is computed here exactly as core/sweep.py does:
+// The design count (and so the chunk count) is computed here exactly as core/review/sweep.py does:
 // product of the grid's value counts x strategies x statures.
 
 const JOB_TYPE = {
@@ -115,7 +115,7 @@ function compileJob(job) {
         }));
         review.addDependency(plan);
         job.addTask(review);
-        // the same paths as core/sweep.py review_paths() / render_args()
+        // the same paths as core/review/sweep.py review_paths() / render_args()
         const folder = `${s.out_dir}/review/design_${pad}`;
         const clip = author.Task(`clip-${pad}`, "blender");
         clip.addCommand(author.Command("exec", {

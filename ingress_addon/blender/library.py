@@ -13,7 +13,7 @@ Public API (used by the import operators, the batch CLI and the tests):
   (`placement` matrix: facing, ground, offset), sets the scene's frame rate and range and
   mirrors the events to timeline markers.
 - `motion_positions(action)` -> core Motion (metres, Z up) from the action's F-curves by the core's
-  forward kinematics (core/kinematics.py, the same code as for BVH files): equal to the core's own
+  forward kinematics (core/body/kinematics.py, the same code as for BVH files): equal to the core's own
   conversion of the file (tests: 1e-4 m).
 - `event_frames(action)`, `set_event(action, event, frame)`, `redetect_events(action)`
 - `sync_markers_from_events(scene)`, `sync_events_from_markers(scene)`: the active motion's
@@ -48,14 +48,14 @@ from bpy.props import (
 )
 from mathutils import Matrix
 
-from ..core import kinematics
-from ..core import layout as core_layout
-from ..core.capture import Capture, CaptureError, list_motion_files, load_capture
-from ..core.events import check_events, detect_events
-from ..core.layout import Layout
-from ..core.skeleton import EVENT_LABELS, EVENTS, JOINTS, Motion
-from ..core.units import Offset
-from ..core.units import placement_matrix as core_placement
+from ..core.body import kinematics
+from ..core.body.skeleton import EVENT_LABELS, EVENTS, JOINTS, Motion
+from ..core.car import layout as core_layout
+from ..core.car.layout import Layout
+from ..core.feature.events import check_events, detect_events
+from ..core.io.capture import Capture, CaptureError, list_motion_files, load_capture
+from ..core.io.units import Offset
+from ..core.io.units import placement_matrix as core_placement
 
 MARKER_PATTERN = re.compile(r"^\s*E([1-8])(?![0-9])")
 SKELETON_PROP = "ingress_skeleton"
@@ -655,7 +655,7 @@ def _sidecar_events(capture: Capture, events: str):
     complete = all(isinstance(side.get(e), int) for e in EVENTS)
     if events == "detect" or (events == "auto" and not complete):
         return None
-    from ..core.events import EventResult
+    from ..core.feature.events import EventResult
 
     frames = {e: (int(side[e]) if isinstance(side.get(e), int) else None) for e in EVENTS}
     problems = [] if side else [f"{capture.file_name}: its sidecar gives no events"]

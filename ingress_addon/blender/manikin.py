@@ -1,8 +1,8 @@
-"""The manikin: an armature with simple body segment meshes, built from core.manikin for a stature.
+"""The manikin: an armature with simple body segment meshes, built from core.body.manikin for a stature.
 
 One bone per canonical joint that starts a segment (named as the joint: "pelvis", "hip_l", ...;
 the toes and wrists get short end bones), with its head at the joint and its tail at the segment's
-child; the body volumes of core.body (capsules, a sphere for the head) are low-poly meshes
+child; the body volumes of core.body.volumes (capsules, a sphere for the head) are low-poly meshes
 parented to their bones, so the manikin renders as a person in Workbench or any engine.  The
 armature carries the target's stature, sex and percentile as custom properties, and the
 collection "Ingress Manikin" holds it all.
@@ -16,10 +16,10 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from ..core.anthropometry import RATIOS
-from ..core.body import HEAD_CENTRE_FRACTION
-from ..core.manikin import Manikin
-from ..core.skeleton import JOINTS, PARENT
+from ..core.body.anthropometry import RATIOS
+from ..core.body.manikin import Manikin
+from ..core.body.skeleton import JOINTS, PARENT
+from ..core.body.volumes import HEAD_CENTRE_FRACTION
 
 COLLECTION = "Ingress Manikin"
 OBJECT_NAME = "Ingress Manikin"

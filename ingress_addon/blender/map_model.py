@@ -1,6 +1,6 @@
 """The motion map inside the .blend: `scene.ingress.map` (INGRESS_PG_map) and its Python API.
 
-Storage: the trained ``core.motion_map.MotionMap`` is kept as its JSON text in the hidden string
+Storage: the trained ``core.map.motion_map.MotionMap`` is kept as its JSON text in the hidden string
 property ``scene.ingress.map.model_json`` (saved with the scene, restored by undo, no extra
 datablock for the user to stumble on), with ``model_token`` changing on every store so that the
 parsed model can be cached per token.  Nothing else is needed to rebuild the map after a reload.
@@ -24,8 +24,8 @@ API (used by the operators, the panel, the batch commands and the tests)::
     fit_warnings(scene) -> list[str]           (what makes the stored map doubtful, in words)
 
 Features: ``gather_entries`` reads each motion's joint positions from its action's F-curves
-(``library.motion_positions``: the core's forward kinematics, core/kinematics.py, the same code
-that reads a BVH file) and its layout, so the feature is in the car's frame (core/features.py).
+(``library.motion_positions``: the core's forward kinematics, core/body/kinematics.py, the same code
+that reads a BVH file) and its layout, so the feature is in the car's frame (core/feature/features.py).
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ from typing import Any
 import bpy
 from bpy.props import EnumProperty, FloatVectorProperty, IntProperty, StringProperty
 
-from ..core import map_raster
-from ..core.motion_map import DEFAULT_RESTARTS, MotionEntry, MotionMap
+from ..core.map.motion_map import DEFAULT_RESTARTS, MotionEntry, MotionMap
+from ..core.plot import map_raster
 from . import props
 
 PREVIEW_SIZE = 150
@@ -234,7 +234,7 @@ def gather_entries(scene: Any) -> list[MotionEntry]:
     Flagged motions, motions without all events and motions whose poses cannot be read come back
     with ``problems`` set, so that the training set leaves them out with a warning naming them.
     """
-    from ..core.motion_map import entry_from_motion
+    from ..core.map.motion_map import entry_from_motion
     from . import library
 
     out = []

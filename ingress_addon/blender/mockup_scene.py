@@ -1,4 +1,4 @@
-"""Instance the car mock-up (core.mockup) in a scene: one collection, one object per part.
+"""Instance the car mock-up (core.car.mockup) in a scene: one collection, one object per part.
 
 `build_mockup(scene, layout)` is the API the operator, the batch CLI and the tests call.  It owns a
 collection tagged as the mock-up and the objects tagged as its parts; it rebuilds them in place (same
@@ -11,15 +11,15 @@ import json
 
 import bpy
 
-from ..core import mockup as core_mockup
-from ..core.layout import Layout, validate
+from ..core.car import mockup as core_mockup
+from ..core.car.layout import Layout, validate
 
 COLLECTION_NAME = "Ingress Mock-up"
 OBJECT_PREFIX = "IngressMockup."
 TAG_COLLECTION = "ingress_mockup"
 """ID property on the collection: the layout it was built from (JSON, metres)."""
 TAG_PART = "ingress_mockup_part"
-"""ID property on each object: the part name (core.mockup.Part.name)."""
+"""ID property on each object: the part name (core.car.mockup.Part.name)."""
 
 PART_COLOURS: dict[str, tuple[float, float, float, float]] = {
     "ground": (0.35, 0.35, 0.35, 1.0),

@@ -19,8 +19,8 @@ from bpy.props import (
 )
 from bpy_extras.io_utils import ImportHelper
 
-from ..core import layout as core_layout
-from ..core.layout import LayoutError
+from ..core.car import layout as core_layout
+from ..core.car.layout import LayoutError
 from . import library
 
 UNIT_ITEMS = [

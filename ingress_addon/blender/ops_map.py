@@ -24,7 +24,7 @@ from typing import Any
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatVectorProperty, StringProperty
 
-from ..core import map_raster
+from ..core.plot import map_raster
 from . import map_model
 
 MAP_PIXELS = 280

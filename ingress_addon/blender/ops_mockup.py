@@ -3,7 +3,7 @@
 import bpy
 from bpy.props import EnumProperty
 
-from ..core.layout import LayoutError
+from ..core.car.layout import LayoutError
 from . import mockup_scene, props
 
 PRESET_ONLY_ITEMS = [item for item in props.PRESET_ITEMS if item[0] != props.CUSTOM]
@@ -50,7 +50,7 @@ class INGRESS_OT_apply_preset(bpy.types.Operator):
         return context.scene is not None and hasattr(context.scene, "ingress")
 
     def execute(self, context: bpy.types.Context) -> set:
-        from ..core.layout import preset
+        from ..core.car.layout import preset
 
         layout = preset(self.preset)
         props.store_layout(context.scene, layout)

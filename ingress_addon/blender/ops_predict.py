@@ -5,12 +5,12 @@ API (the operator, the layout-change hook and the tests use it)::
     predict_scene(scene) -> Prediction     # checks, predicts for the scene's layout, writes the action
     on_layout_changed(scene)               # props' layout update calls this: re-predict when Live
 
-The captured motions are the scene's motion library (every usable library motion, as core.predict
+The captured motions are the scene's motion library (every usable library motion, as core.synthesis.predict
 Captured records); the target body is the Synthesis panel's (manikin of a stature / percentile, or
 an armature); the strategy is chosen here, or the motion map's point (its weights inside each
-captured car and person).  The prediction (core.predict: layout-space GP weights,
+captured car and person).  The prediction (core.synthesis.predict: layout-space GP weights,
 then synthesis' constraint step for the layout) is written with issue 10's rig writer onto the
-target, and its closest approach to the door frame and roof (core.clearance, the review issue's
+target, and its closest approach to the door frame and roof (core.car.clearance, the review issue's
 measure) is shown with the GP's uncertainty and how far outside the captured range the layout is.
 
 Everything that can fail (no library, a motion without the joints or events, a bad layout, a bad
@@ -27,12 +27,12 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 
-from ..core import predict as core_predict
-from ..core.clearance import min_clearance
-from ..core.layout import LayoutError
-from ..core.manikin import Manikin, ManikinError
-from ..core.skeleton import EVENTS, JOINTS
-from ..core.synthesis import SynthesisError
+from ..core.body.manikin import Manikin, ManikinError
+from ..core.body.skeleton import EVENTS, JOINTS
+from ..core.car.clearance import min_clearance
+from ..core.car.layout import LayoutError
+from ..core.synthesis import predict as core_predict
+from ..core.synthesis.synthesizer import SynthesisError
 from . import library, map_model, ops_synthesis, props, rig_writer
 from .ui import SubPanel, _wrap
 

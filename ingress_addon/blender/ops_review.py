@@ -1,7 +1,7 @@
 """Review of the active library motion: clearance per frame, a marker at the worst frame, the
 review clip and the report.
 
-Thin glue: the numbers come from core.clearance / core.angles / core.report, the clip from
+Thin glue: the numbers come from core.car.clearance / core.body.angles / core.review.report, the clip from
 blender.render; the operators gather the settings (Scene.ingress.review), call one function and
 report.  The clearance table of the active motion is cached (per action, events and placement) so
 the Review panel can show the current frame's values on every redraw.
@@ -17,10 +17,10 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..core.angles import AngleError, joint_angles
-from ..core.clearance import ClearanceError, ClearanceTable, clearance_table
-from ..core.report import DEFAULT_MARGIN, ReportError, write_report
-from ..core.review import VIEWS, ReviewError, ReviewMotion
+from ..core.body.angles import AngleError, joint_angles
+from ..core.car.clearance import ClearanceError, ClearanceTable, clearance_table
+from ..core.review.clip import VIEWS, ReviewError, ReviewMotion
+from ..core.review.report import DEFAULT_MARGIN, ReportError, write_report
 from . import library, props
 from . import render as review_render
 

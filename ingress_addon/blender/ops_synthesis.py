@@ -24,10 +24,10 @@ from typing import Any
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty, StringProperty
 
-from ..core import synthesis as core_synthesis
-from ..core.layout import LayoutError
-from ..core.manikin import SEXES, Manikin, ManikinError
-from ..core.synthesis import SynthesisError, SynthesisResult
+from ..core.body.manikin import SEXES, Manikin, ManikinError
+from ..core.car.layout import LayoutError
+from ..core.synthesis import synthesizer as core_synthesis
+from ..core.synthesis.synthesizer import SynthesisError, SynthesisResult
 from . import library, map_model, props, rig_writer
 from . import manikin as manikin_scene
 
@@ -321,7 +321,7 @@ class INGRESS_OT_export_synthesis_bvh(bpy.types.Operator):
 
     def execute(self, context) -> set:
         from ..cli.synthesize import sidecar
-        from ..core.bvh_export import write_bvh
+        from ..core.io.bvh_export import write_bvh
 
         scene = context.scene
         group = settings(scene)

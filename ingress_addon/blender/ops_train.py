@@ -1,7 +1,7 @@
 """Train the motion map: INGRESS_OT_train_map (background thread, progress, Esc cancels).
 
 Interactive: ``invoke`` gathers the library's features into numpy on the main thread, a worker
-thread runs ``core.motion_map.train_map`` on those arrays only (it never touches bpy) and reports
+thread runs ``core.map.motion_map.train_map`` on those arrays only (it never touches bpy) and reports
 ``(iteration, -log posterior)`` through a ``queue.Queue``; the modal handler, woken by an event
 timer, shows the progress in the status bar, the window's progress cursor and the Train panel.
 Esc (or the panel's Cancel button) sets a ``threading.Event`` that the training callback checks
@@ -26,8 +26,8 @@ from typing import Any
 import bpy
 from bpy.props import IntProperty
 
-from ..core.blas import limit_blas_threads
-from ..core.motion_map import (
+from ..core.map.blas import limit_blas_threads
+from ..core.map.motion_map import (
     Cancelled,
     MapInputError,
     MotionMap,
@@ -73,7 +73,7 @@ class TrainJob:
     def run(self) -> None:
         """The worker body: fit, then put ("done", map) / ("cancelled",) / ("error", text)."""
         # start() limits the BLAS threads on the main thread before the worker runs; a
-        # synchronous run() limits them itself (see core/blas.py)
+        # synchronous run() limits them itself (see core/map/blas.py)
         threads = None if self._restore_blas is not None else 1
         try:
             mmap = train_map(self.training_set, seed=self.seed, max_iters=self.max_iters,

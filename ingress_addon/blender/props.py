@@ -2,7 +2,7 @@
 
 The layout lives here as plain properties (lengths in scene units, subtype DISTANCE), so it is saved
 with the scene, shown by the sidebar and animatable like any Blender value.  `layout_from_scene()` and
-`store_layout()` convert between these properties and `core.layout.Layout` (metres): operators, the
+`store_layout()` convert between these properties and `core.car.layout.Layout` (metres): operators, the
 batch CLI and tests all go through them.
 
 Other modules hang their own settings off the same pointer with `add_settings()` (call it from their
@@ -21,8 +21,8 @@ import sys
 import bpy
 from bpy.props import EnumProperty, FloatProperty, PointerProperty, StringProperty
 
-from ..core import layout as core_layout
-from ..core.layout import Layout, LayoutError
+from ..core.car import layout as core_layout
+from ..core.car.layout import Layout, LayoutError
 
 CUSTOM = "CUSTOM"
 

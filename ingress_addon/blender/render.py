@@ -1,6 +1,6 @@
 """Review clips: a motion on the simple-volume body in the mock-up, filmed and written as H.264 MP4.
 
-The body is the one the clearance numbers are measured on (core.body capsules): one cylinder and
+The body is the one the clearance numbers are measured on (core.body.volumes capsules): one cylinder and
 two end spheres per capsule, keyed per clip frame, so any motion (captured, from the library, or
 synthesised) plays without a rig.  The overlay text is Blender's render stamp (the note line,
 set per frame by a frame-change handler while rendering), because viewport overlays do not render
@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 import bpy
 import numpy as np
 
-from ..core import review
-from ..core.body import body_volumes
-from ..core.clearance import canonical_positions
-from ..core.layout import Layout
-from ..core.skeleton import JOINTS
+from ..core.body.skeleton import JOINTS
+from ..core.body.volumes import body_volumes
+from ..core.car.clearance import canonical_positions
+from ..core.car.layout import Layout
+from ..core.review import clip as review
 from . import mockup_scene
 from .library import action_fcurves
 
@@ -535,11 +535,11 @@ def render_side_by_side(motions: Sequence[review.ReviewMotion], settings: ClipSe
                 _remove_scene(scene)
         composed = os.path.join(work, "composed")
         os.makedirs(composed)
-        from ..core.map_raster import write_png
+        from ..core.plot.map_raster import write_png
 
         paths = []
         for f in range(frames):
-            imgs = [_read_png(p[f]) for p in panels]  # rows bottom-first, like core.map_raster images
+            imgs = [_read_png(p[f]) for p in panels]  # rows bottom-first, like core.plot.map_raster images
             sep = np.ones((settings.height, 2, 4), dtype=np.float32)
             row = [imgs[0]]
             for img in imgs[1:]:

@@ -1,12 +1,12 @@
 """Write a synthesised motion onto an armature as an action (Blender 4.2, 4.5 and 5.0 action APIs).
 
 Targets: the add-on's manikin (blender/manikin.py) or any armature whose bones map onto the
-canonical joints with the import's naming rules (core.naming: CMU, Mixamo, the add-on's own, ...):
+canonical joints with the import's naming rules (core.io.naming: CMU, Mixamo, the add-on's own, ...):
 ``rig_target(ob)`` maps the bones (a bone's head is its joint, a leaf bone's tail is "<bone> (end)")
 and gives the core Manikin of its rest pose, so synthesis takes the rig's own link lengths.
 
 ``write_action(ob, rig, positions, name)`` keys the mapped pelvis bone's location and every mapped
-bone's rotation (core.pose_fit: twist from the hips, shoulders, toes and leg planes) so that the
+bone's rotation (core.body.pose_fit: twist from the hips, shoulders, toes and leg planes) so that the
 armature's forward kinematics puts each mapped joint at its synthesised position.  Unmapped bones
 in between (CMU's LHipJoint, Mixamo's Spine1, a root bone) keep their rest pose.  Bones keep their
 rotation mode (quaternion keys, or Euler keys in the bone's order), so the rig's other actions
@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..core.manikin import Manikin, ManikinError
-from ..core.naming import MappingError, map_skeleton
-from ..core.pose_fit import segment_rotations
-from ..core.skeleton import JOINTS
+from ..core.body.manikin import Manikin, ManikinError
+from ..core.body.pose_fit import segment_rotations
+from ..core.body.skeleton import JOINTS
+from ..core.io.naming import MappingError, map_skeleton
 from . import library
 
 END = " (end)"
@@ -157,7 +157,7 @@ def bone_channels(rig: RigTarget, positions: np.ndarray) -> dict[str, dict[str, 
     """{bone: {"location": (F, 3)?, "rotation": (F, 3, 3)}} pose-basis values for world positions.
 
     The bones are posed level by level of the hierarchy (all bones of one depth in one batched
-    matmul): a mapped bone takes its segment's rotation (core.pose_fit) at the place its parent
+    matmul): a mapped bone takes its segment's rotation (core.body.pose_fit) at the place its parent
     chain puts it (the pelvis at its joint), an unmapped one follows its parent."""
     ob = rig.ob
     world = np.array(ob.matrix_world)

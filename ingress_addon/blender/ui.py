@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.layout import LayoutError
+from ..core.car.layout import LayoutError
 from . import mockup_scene, props
 
 MAIN_PANEL_ID = "INGRESS_PT_main"

@@ -6,7 +6,7 @@ import os
 
 import bpy
 
-from ..core.skeleton import EVENT_LABELS, EVENTS
+from ..core.body.skeleton import EVENT_LABELS, EVENTS
 from . import library
 from .ui import SubPanel
 

@@ -4,7 +4,7 @@ A MOTION is one of
 * a BVH file: a captured motion (its JSON sidecar gives layout, strategy and subject; --layout is
   the car for files without one), events detected as on import;
 * ``group:NAME`` or ``point:X,Y`` with ``--model MODEL.json``: a motion synthesised at that group's
-  centre or map point (core.synthesis) for a manikin of ``--stature`` (default: 50th-percentile
+  centre or map point (core.synthesis.synthesizer) for a manikin of ``--stature`` (default: 50th-percentile
   man), once per ``--layout`` given (default: the layout most training motions come from);
 * otherwise the name of a motion in the library of ``--blend FILE.blend`` (or of the file Blender
   was started with): needs Blender.
@@ -17,9 +17,9 @@ import os
 
 import numpy as np
 
-from ..core import layout as core_layout
-from ..core.capture import CaptureError, load_capture
-from ..core.review import ReviewMotion
+from ..core.car import layout as core_layout
+from ..core.io.capture import CaptureError, load_capture
+from ..core.review.clip import ReviewMotion
 from . import CliError, require_blender
 
 
@@ -70,7 +70,7 @@ def _synthesised(spec: str, args: argparse.Namespace, cache: dict) -> list[Revie
     if not args.model:
         raise CliError(f"{spec}: a group: or point: motion needs --model MODEL.json")
     try:
-        from ..core import synthesis
+        from ..core.synthesis import synthesizer as synthesis
     except ImportError:
         raise CliError(f"{spec}: synthesised motions need core.synthesis, which this build does not have "
                        "yet") from None

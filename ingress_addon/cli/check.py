@@ -1,7 +1,7 @@
 """`check FILE_OR_DIR... [--json] [--layout PRESET]`: physical checks of motions in their mock-up.
 
-Each BVH file is read as the importer reads it (core.capture: mapping, units, sidecar layout, event
-detection) and checked with core.checks: body volumes against every solid mock-up part (seat cushion,
+Each BVH file is read as the importer reads it (core.io.capture: mapping, units, sidecar layout, event
+detection) and checked with core.review.checks: body volumes against every solid mock-up part (seat cushion,
 backrest, car floor, sill, door frame, roof, ground; 5 mm tolerance), headroom under the roof, rigid
 links, smoothness, planted feet that do not slide, seated at the end.  The stature for the body
 volumes is the sidecar's subject stature, else the skeleton's standing height.
@@ -15,9 +15,9 @@ import json
 import os
 import sys
 
-from ..core import checks
-from ..core import layout as core_layout
-from ..core.capture import CaptureError, list_motion_files, load_capture
+from ..core.car import layout as core_layout
+from ..core.io.capture import CaptureError, list_motion_files, load_capture
+from ..core.review import checks
 from . import error_line
 
 

@@ -4,7 +4,7 @@ Builds the extension zips (from a source checkout), writes one .blend per layout
 mock-up, then inside Blender: imports every clip into the motion library (events detected, the BVH
 importer's chatter silenced, a progress line), trains the motion map (progress), picks the
 representative motion of each strategy for each of the four layouts (synthesised at the group's
-centre when core.synthesis is there, otherwise the captured motion of that layout nearest the
+centre when core.synthesis.synthesizer is there, otherwise the captured motion of that layout nearest the
 centre), puts them in one review scene per layout, saves ingress_demo.blend (compressed), renders
 a review clip of each and a side-by-side of two designs, writes a report per layout (CSVs, plots,
 the map with the chosen points, index.html) and OUT/index.html over all of it.
@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import layout as core_layout
+from ..core.car import layout as core_layout
 from . import CliError, blender_session
 from ._progress import ProgressLine, quiet_stdout
 
@@ -166,12 +166,12 @@ def step_library_map(args: argparse.Namespace, out: Path, report: dict) -> None:
     if not clips.is_dir():
         raise CliError(f"{clips}: sample clips not found (regenerate with python tools/make_sample_data.py)")
     layout = core_layout.preset((args.presets or list(core_layout.PRESETS))[0])
-    from ..core.capture import list_motion_files
+    from ..core.io.capture import list_motion_files
 
     files = list_motion_files([str(clips)])
     with blender_session() as bpy:
         from ..blender import library, mockup_scene, ops_train, props
-        from ..core import map_raster
+        from ..core.plot import map_raster
 
         bpy.ops.wm.read_homefile(use_empty=True)
         scene = bpy.context.scene
@@ -227,11 +227,11 @@ def _captured_representatives(bpy, mmap, layouts: list[str]) -> dict:
 
 def _synthesised_representatives(bpy, scene, mmap, layouts: list[str]) -> dict:
     """The motion synthesised at each strategy's group centre, in each layout, for a 50th-percentile
-    man (core.synthesis.synthesize_at with the exemplars of the scene's library)."""
+    man (core.synthesis.synthesizer.synthesize_at with the exemplars of the scene's library)."""
     from ..blender import ops_synthesis
-    from ..core import synthesis
-    from ..core.manikin import Manikin
-    from ..core.review import ReviewMotion
+    from ..core.body.manikin import Manikin
+    from ..core.review.clip import ReviewMotion
+    from ..core.synthesis import synthesizer as synthesis
 
     model = synthesis.SynthesisModel(mmap, ops_synthesis.scene_exemplars(scene, mmap))
     target = Manikin.from_stature(None, "male", 50.0)
@@ -349,8 +349,8 @@ def step_clips(args: argparse.Namespace, out: Path, report: dict) -> None:
 
 def step_reports(args: argparse.Namespace, out: Path, report: dict) -> None:
     """A report per layout: its representatives' CSVs, plots, the map with their points, the clips."""
-    from ..core import map_raster
-    from ..core.report import write_report
+    from ..core.plot import map_raster
+    from ..core.review.report import write_report
 
     reps = _state["reps"]
     mmap = _state["map"]

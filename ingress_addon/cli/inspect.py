@@ -13,10 +13,10 @@ import json
 import os
 import sys
 
-from ..core import layout as core_layout
-from ..core.capture import Capture, CaptureError, list_motion_files, load_capture
-from ..core.skeleton import EVENT_LABELS, EVENTS, JOINTS
-from ..core.units import UNITS
+from ..core.body.skeleton import EVENT_LABELS, EVENTS, JOINTS
+from ..core.car import layout as core_layout
+from ..core.io.capture import Capture, CaptureError, list_motion_files, load_capture
+from ..core.io.units import UNITS
 from . import error_line
 
 

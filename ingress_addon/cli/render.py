@@ -16,7 +16,7 @@ import os
 import re
 import time
 
-from ..core.review import VIEWS
+from ..core.review.clip import VIEWS
 from . import CliError, _sources, blender_session
 from ._progress import ProgressLine, quiet_stdout
 
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     out = check_out(args.out)
     width, height = parse_resolution(args.resolution)
     start, end = parse_frames(args.frames)
-    from ..core.review import ReviewError
+    from ..core.review.clip import ReviewError
 
     with blender_session() as bpy:
         from ..blender import render

@@ -13,8 +13,8 @@ import argparse
 import json
 import os
 
-from ..core import map_raster
-from ..core.report import DEFAULT_MARGIN, ReportError, write_report
+from ..core.plot import map_raster
+from ..core.review.report import DEFAULT_MARGIN, ReportError, write_report
 from . import CliError, _sources, blender_session
 from ._progress import ProgressLine
 
@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def map_figure(model_path: str, motions, size: int):
     """The map picture with the motions' points, from a model file (train --out)."""
-    from ..core.motion_map import MotionMap
+    from ..core.map.motion_map import MotionMap
 
     try:
         with open(model_path, encoding="utf-8") as fh:

@@ -11,7 +11,7 @@
 Pure Python (numpy/scipy).  A plain run plans, runs every unfinished chunk with --jobs processes
 (progress on stderr) and merges; run it again after an interrupt and only unfinished chunks are done.
 A folder that already holds a plan is reused as planned (its sweep.json wins; differing options are
-refused).  Folder layout: core/sweep.py.
+refused).  Folder layout: core/review/sweep.py.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ import os
 import sys
 import time
 
-from ..core import layout as core_layout
-from ..core import sweep as core_sweep
+from ..core.car import layout as core_layout
+from ..core.review import sweep as core_sweep
 from . import CliError
 
 DEFAULT_MOTIONS = os.path.join(
@@ -179,8 +179,8 @@ def _progress(quiet: bool):
 
 
 def _plan(args: argparse.Namespace, out: str) -> core_sweep.SweepSpec:
-    from ..core.capture import CaptureError
-    from ..core.predict import Library, PredictionError, load_captured
+    from ..core.io.capture import CaptureError
+    from ..core.synthesis.predict import Library, PredictionError, load_captured
 
     if os.path.exists(core_sweep.spec_path(out)) and not (args.grid or args.layouts):
         return core_sweep.load_spec(out)
@@ -231,7 +231,7 @@ def _review(args: argparse.Namespace, out: str) -> int:
 
     The clip is the `render` command's (Blender): run here when this process has Blender, else printed
     (on a farm it is its own task, see farm/flamenco/ingress-sweep.js)."""
-    from ..core.report import ReportError
+    from ..core.review.report import ReportError
 
     spec = core_sweep.load_spec(out)
     bad = [k for k in args.review if not 0 <= k < spec.count]

@@ -1,7 +1,7 @@
 """`synthesize MODEL (--point X,Y | --group NAME) [--stature M] --out FILE.bvh|FILE.blend`.
 
 MODEL is a file written by ``train --out`` (the map with its motions embedded).  The motion is
-synthesised in the core (core.synthesis.synthesize_at) for a manikin of the given stature (or sex
+synthesised in the core (core.synthesis.synthesizer.synthesize_at) for a manikin of the given stature (or sex
 and percentile), in the layout most training motions were captured in unless ``--layout`` names a
 preset.  ``.bvh`` output needs only numpy/scipy and writes a JSON sidecar beside it (events,
 layout, point, variance); ``.blend`` output needs Blender (the bpy module or ``blender -b``) and
@@ -16,9 +16,9 @@ import argparse
 import os
 import sys
 
-from ..core import layout as core_layout
-from ..core.manikin import SEXES, Manikin, ManikinError
-from ..core.synthesis import SynthesisError, load_model, synthesize_at
+from ..core.body.manikin import SEXES, Manikin, ManikinError
+from ..core.car import layout as core_layout
+from ..core.synthesis.synthesizer import SynthesisError, load_model, synthesize_at
 from . import CliError
 
 OUT_TYPES = (".bvh", ".blend")
@@ -103,7 +103,7 @@ def sidecar(result, target: Manikin, layout, point) -> dict:
 
 
 def _write_bvh(out: str, result, target: Manikin, layout, point) -> None:
-    from ..core.bvh_export import write_bvh
+    from ..core.io.bvh_export import write_bvh
     from .train import _temp_beside
 
     tmp = _temp_beside(out, ".bvh")

@@ -1,8 +1,8 @@
 """`train FILES_OR_DIR... --out MODEL.json [--png MAP.png]`: train a motion map from captured motions.
 
 Pure Python (no Blender): every file is read, mapped, converted to metres / Z up and given its
-events exactly as the importer does (core.capture.load_capture); the 144-D features go through
-core.motion_map (validation, scaling, GPLVM) and the map is written as the same JSON record the
+events exactly as the importer does (core.io.capture.load_capture); the 144-D features go through
+core.map.motion_map (validation, scaling, GPLVM) and the map is written as the same JSON record the
 .blend keeps (``MotionMap.to_dict``), plus an optional PNG of the map with a legend.
 
 Events (``--events``): ``detect`` (default) uses the automatic detection, as the Blender library
@@ -33,10 +33,10 @@ import time
 import uuid
 from dataclasses import dataclass, field
 
-from ..core import layout as core_layout
-from ..core import map_raster
-from ..core.capture import CaptureError, list_motion_files, load_capture
-from ..core.motion_map import (
+from ..core.body.skeleton import EVENTS
+from ..core.car import layout as core_layout
+from ..core.io.capture import CaptureError, list_motion_files, load_capture
+from ..core.map.motion_map import (
     DEFAULT_MAX_ITERS,
     DEFAULT_RESTARTS,
     MotionEntry,
@@ -44,8 +44,8 @@ from ..core.motion_map import (
     build_training_set,
     entry_from_motion,
 )
-from ..core.motion_map import train_map as core_train_map
-from ..core.skeleton import EVENTS
+from ..core.map.motion_map import train_map as core_train_map
+from ..core.plot import map_raster
 from . import CliError
 
 EVENT_SOURCES = ("detect", "sidecar", "auto")
@@ -132,7 +132,7 @@ def load_entries(files: list[str], *, layout: core_layout.Layout | None = None, 
 
 def synthesis_exemplar(capture, motion_id: str, frames: dict):
     """The capture as a synthesis exemplar, or None when it lacks a canonical joint (arms, crown)."""
-    from ..core.synthesis import SynthesisError, exemplar_from_motion
+    from ..core.synthesis.synthesizer import SynthesisError, exemplar_from_motion
 
     stature = ((capture.sidecar or {}).get("subject") or {})
     stature = stature.get("stature") if isinstance(stature, dict) else None
@@ -183,7 +183,7 @@ def model_record(mmap: MotionMap, exemplars: dict | None = None) -> dict:
     """The model file's record: the map, plus its motions for synthesis when all of them have one."""
     record = mmap.to_dict()
     if exemplars and all(exemplars.get(i) is not None for i in mmap.ids):
-        from ..core.synthesis import SynthesisModel
+        from ..core.synthesis.synthesizer import SynthesisModel
 
         record = SynthesisModel(mmap, [exemplars[i] for i in mmap.ids]).to_dict()
     return record

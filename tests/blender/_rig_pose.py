@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ingress_addon.core.skeleton import JOINTS
+from ingress_addon.core.body.skeleton import JOINTS
 
 
 def blender_positions(rig, frames) -> np.ndarray:

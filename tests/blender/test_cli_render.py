@@ -13,7 +13,7 @@ import pytest
 from _mp4 import mp4_info
 
 from ingress_addon import cli
-from ingress_addon.core.bvh import read_bvh
+from ingress_addon.core.io.bvh import read_bvh
 
 REPO = Path(__file__).resolve().parents[2]
 CLIPS = REPO / "sample_data" / "clips"
@@ -121,7 +121,7 @@ def test_render_two_captured_motions_side_by_side(tmp_path):
     proc = run("blender_batch.py", "render", str(CLIP), str(OTHER), "--out", str(out), "--resolution",
                "96x54", "--fps", "2", "--body", "volumes")
     assert proc.returncode == 0, proc.stderr
-    from ingress_addon.core.capture import load_capture
+    from ingress_addon.core.io.capture import load_capture
 
     span = max((c.clip.frames - 1) / c.clip.fps for c in map(load_capture, (CLIP, OTHER)))
     info = mp4_info(out)

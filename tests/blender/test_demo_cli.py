@@ -12,8 +12,8 @@ import pytest
 from _mp4 import mp4_info
 
 from ingress_addon.blender import mockup_scene, props
-from ingress_addon.core import layout as lay
-from ingress_addon.core.mockup import build_parts
+from ingress_addon.core.car import layout as lay
+from ingress_addon.core.car.mockup import build_parts
 
 REPO = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.usefixtures("addon")

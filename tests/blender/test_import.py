@@ -14,8 +14,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import bvh_fixtures as fx  # noqa: E402
 
-from ingress_addon.core.capture import load_capture  # noqa: E402
-from ingress_addon.core.skeleton import EVENTS  # noqa: E402
+from ingress_addon.core.body.skeleton import EVENTS  # noqa: E402
+from ingress_addon.core.io.capture import load_capture  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("addon")
 

@@ -71,7 +71,7 @@ def test_zip_holds_the_package_and_exactly_the_wheels_its_manifest_lists(extensi
     with zipfile.ZipFile(extension_zip) as zf:
         names = zf.namelist()
         manifest = tomllib.loads(zf.read("blender_manifest.toml").decode("utf-8"))
-    assert "__init__.py" in names and "core/layout.py" in names and "blender/ui.py" in names
+    assert "__init__.py" in names and "core/car/layout.py" in names and "blender/ui.py" in names
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
     generated = manifest["build"]["generated"]
     assert generated["platforms"] == ["linux-x64"]
@@ -120,8 +120,8 @@ def test_disable_enable_three_times_leaves_nothing(install):
 
 def test_installed_addon_builds_the_mockup(install):
     assert install["build_mockup"] == ["FINISHED"]
-    from ingress_addon.core import layout as lay
-    from ingress_addon.core import mockup as mk
+    from ingress_addon.core.car import layout as lay
+    from ingress_addon.core.car import mockup as mk
 
     parts = mk.build_parts(lay.preset("car1_small_wagon"))
     assert len(install["mockup_objects"]) == len(parts), install["mockup_objects"]

@@ -3,7 +3,7 @@
 A real CMU clip (31 joints, Y up, CMU units) is imported; at several frames, after
 `scene.frame_set`, every pose bone's head and tail (what Blender's depsgraph computed) must equal
 the core's FK twice over: from the action's F-curves (library.pose_points, what the map reads) and
-from the BVH file itself (core/bvh.py through core/units.py, what `train` reads).
+from the BVH file itself (core/io/bvh.py through core/io/units.py, what `train` reads).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import json
 import numpy as np
 import pytest
 
-from ingress_addon.core.capture import load_capture
+from ingress_addon.core.io.capture import load_capture
 
 pytestmark = pytest.mark.usefixtures("addon")
 

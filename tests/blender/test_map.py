@@ -15,8 +15,8 @@ import pytest
 from _uilayout import draw_panel
 
 from ingress_addon.blender import map_model, ops_map, ops_train
-from ingress_addon.core import map_raster
-from ingress_addon.core.motion_map import Cancelled, MapInputError
+from ingress_addon.core.map.motion_map import Cancelled, MapInputError
+from ingress_addon.core.plot import map_raster
 
 pytestmark = pytest.mark.usefixtures("addon")
 
@@ -152,7 +152,7 @@ def test_features_cached_until_events_change(trained, motions, library):
     assert not np.array_equal(first[changed], again[changed])
     assert all(np.array_equal(first[k], again[k]) for k in first if k != changed)
     motion = library.motion_positions(motions[1])
-    from ingress_addon.core.features import motion_feature
+    from ingress_addon.core.feature.features import motion_feature
 
     np.testing.assert_array_equal(again[changed], motion_feature(motion, library.event_frames(motions[1])))
 
@@ -212,7 +212,7 @@ def test_cancel_keeps_previous_map(trained):
 
 
 def test_worker_thread_trains_and_reports_progress(motions):
-    from ingress_addon.core.blas import _openblas_controls
+    from ingress_addon.core.map.blas import _openblas_controls
 
     scene = bpy.context.scene
     threads = [get() for get, _ in _openblas_controls()]

@@ -8,9 +8,9 @@ import bpy
 import pytest
 
 from ingress_addon.blender import mockup_scene, props
-from ingress_addon.core import layout as lay
-from ingress_addon.core import mockup as mk
-from ingress_addon.core.layout import LayoutError
+from ingress_addon.core.car import layout as lay
+from ingress_addon.core.car import mockup as mk
+from ingress_addon.core.car.layout import LayoutError
 
 pytestmark = pytest.mark.usefixtures("addon")
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from _rig_pose import blender_positions
 
-from ingress_addon.core.clearance import min_clearance
-from ingress_addon.core.skeleton import JOINTS
+from ingress_addon.core.body.skeleton import JOINTS
+from ingress_addon.core.car.clearance import min_clearance
 
 pytestmark = pytest.mark.usefixtures("addon")
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
@@ -32,7 +32,7 @@ def _import():
 
 def _setup(stature: float = 1.70):
     from ingress_addon.blender import ops_predict, ops_synthesis, props
-    from ingress_addon.core.layout import from_dict
+    from ingress_addon.core.car.layout import from_dict
 
     _import()
     scene = bpy.context.scene
@@ -44,7 +44,7 @@ def _setup(stature: float = 1.70):
 
 
 def _car4_json() -> str:
-    from ingress_addon.core.layout import PRESETS
+    from ingress_addon.core.car.layout import PRESETS
 
     # the sample captures' own car 4 (their sidecars' layout), not the preset, which may differ in the roof
     side = json.loads((CLIPS / "car4_sedan_A_head_first_F50_t0.json").read_text())["layout"]

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from _mp4 import mp4_info
 
-from ingress_addon.core.body import body_volumes
-from ingress_addon.core.capture import load_capture
-from ingress_addon.core.review import ReviewMotion
-from ingress_addon.core.skeleton import JOINTS
+from ingress_addon.core.body.skeleton import JOINTS
+from ingress_addon.core.body.volumes import body_volumes
+from ingress_addon.core.io.capture import load_capture
+from ingress_addon.core.review.clip import ReviewMotion
 
 pytestmark = pytest.mark.usefixtures("addon")
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
@@ -130,7 +130,7 @@ def test_side_by_side_two_designs_in_sync(motion, tmp_path):
 
 def test_bad_settings_are_refused_before_anything_is_built(scene, motion):
     from ingress_addon.blender import render
-    from ingress_addon.core.review import ReviewError
+    from ingress_addon.core.review.clip import ReviewError
 
     objects = len(bpy.data.objects)
     for bad in (dict(width=641), dict(engine="POVRAY"), dict(view="inside"), dict(start=10, end=5),

@@ -13,8 +13,8 @@ import pytest
 from _mp4 import mp4_info
 from _uilayout import draw_panel, operators, texts
 
-from ingress_addon.core.capture import load_capture
-from ingress_addon.core.clearance import min_clearance
+from ingress_addon.core.car.clearance import min_clearance
+from ingress_addon.core.io.capture import load_capture
 
 pytestmark = pytest.mark.usefixtures("addon")
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"

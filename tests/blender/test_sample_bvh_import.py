@@ -17,7 +17,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import addon_utils  # noqa: E402  (Blender module)
 
-from ingress_addon.core.skeleton import CMU_NAMES  # noqa: E402
+from ingress_addon.core.body.skeleton import CMU_NAMES  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "sample_data"

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from _rig_pose import blender_positions
 
-from ingress_addon.core.capture import load_capture
-from ingress_addon.core.layout import PRESETS
-from ingress_addon.core.synthesis import exemplar_from_motion, synthesize_weighted
+from ingress_addon.core.car.layout import PRESETS
+from ingress_addon.core.io.capture import load_capture
+from ingress_addon.core.synthesis.synthesizer import exemplar_from_motion, synthesize_weighted
 
 pytestmark = pytest.mark.usefixtures("addon")
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
@@ -138,7 +138,7 @@ def _synth_state(scene):
 
 def test_synthesise_operator_undo_restores_the_previous_action(trained_scene):
     from ingress_addon.blender import map_model, ops_synthesis
-    from ingress_addon.core.synthesis import point_name
+    from ingress_addon.core.synthesis.synthesizer import point_name
 
     mmap, _ = trained_scene
     scene = bpy.context.scene
@@ -161,7 +161,7 @@ def test_moving_the_point_resynthesises_live(trained_scene):
     """The map point's listener (what a drag, a typed point or Go to Group Centre fire) rewrites the
     same action for the new point; with Live off it leaves it alone."""
     from ingress_addon.blender import map_model, ops_synthesis
-    from ingress_addon.core.synthesis import point_name
+    from ingress_addon.core.synthesis.synthesizer import point_name
 
     mmap, _ = trained_scene
     scene = bpy.context.scene
@@ -224,8 +224,8 @@ def test_far_point_warns_and_stale_map_is_refused(trained_scene):
 def test_exported_bvh_reimports_with_its_events(tmp_path, exemplars):
     from ingress_addon.blender import library
     from ingress_addon.cli.synthesize import sidecar
-    from ingress_addon.core.bvh_export import write_bvh
-    from ingress_addon.core.manikin import Manikin
+    from ingress_addon.core.body.manikin import Manikin
+    from ingress_addon.core.io.bvh_export import write_bvh
 
     target = Manikin.from_stature(1.68)
     layout = PRESETS["car2_wagon"]

@@ -7,7 +7,7 @@ import pytest
 from _uilayout import draw_panel, operators, texts
 
 from ingress_addon.blender import ui
-from ingress_addon.core import layout as lay
+from ingress_addon.core.car import layout as lay
 
 pytestmark = pytest.mark.usefixtures("addon")
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ingress_addon.core.skeleton import JOINTS
+from ingress_addon.core.body.skeleton import JOINTS
 
 STANDING = {
     "pelvis": (0, 0, 1.00), "spine": (0, 0, 1.10), "chest": (0, 0, 1.30), "neck": (0, 0, 1.50),

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from _poses import standing
 
-from ingress_addon.core.angles import ANGLES, AngleError, angles_csv, joint_angles
-from ingress_addon.core.skeleton import JOINTS
+from ingress_addon.core.body.angles import ANGLES, AngleError, angles_csv, joint_angles
+from ingress_addon.core.body.skeleton import JOINTS
 
 
 def rot_z(deg: float) -> np.ndarray:

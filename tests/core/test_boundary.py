@@ -51,8 +51,8 @@ def test_core_imports_without_blender():
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert "ingress_addon.core.layout" in result["imported"]
-    assert "ingress_addon.core.mockup" in result["imported"]
+    assert "ingress_addon.core.car.layout" in result["imported"]
+    assert "ingress_addon.core.car.mockup" in result["imported"]
     assert result["failures"] == {}, "\n".join(f"{k}: {v}" for k, v in result["failures"].items())
 
 

@@ -12,7 +12,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import bvh_fixtures as fx  # noqa: E402
 
-from ingress_addon.core.bvh import BvhError, parse_bvh, read_bvh  # noqa: E402
+from ingress_addon.core.io.bvh import BvhError, parse_bvh, read_bvh  # noqa: E402
 
 
 @pytest.fixture(scope="module")

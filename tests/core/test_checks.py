@@ -1,4 +1,4 @@
-"""core.checks (body volumes against every mock-up part, headroom, links, smoothness, feet, seated) and
+"""core.review.checks (body volumes against every mock-up part, headroom, links, smoothness, feet, seated) and
 the `check` command that runs them on a folder of BVH files."""
 
 from __future__ import annotations
@@ -12,10 +12,11 @@ import pytest
 
 from ingress_addon.cli import main
 from ingress_addon.cli.check import check_file
-from ingress_addon.core import body, checks
-from ingress_addon.core import layout as lay
-from ingress_addon.core.anthropometry import RATIOS
-from ingress_addon.core.skeleton import JOINTS
+from ingress_addon.core.body import volumes as body
+from ingress_addon.core.body.anthropometry import RATIOS
+from ingress_addon.core.body.skeleton import JOINTS
+from ingress_addon.core.car import layout as lay
+from ingress_addon.core.review import checks
 
 ROOT = Path(__file__).resolve().parents[2]
 CLIPS = sorted((ROOT / "sample_data" / "clips").glob("*.bvh"))
@@ -23,7 +24,7 @@ H = 1.75
 
 
 def standing_pose(h: float) -> np.ndarray:
-    """Upright, facing +X, left on +Y, feet flat (joint heights from core.anthropometry ratios)."""
+    """Upright, facing +X, left on +Y, feet flat (joint heights from core.body.anthropometry ratios)."""
     r = RATIOS
     pts = {"pelvis": (0, 0, r["hip_height"]), "spine": (0, 0, 0.605), "chest": (0, 0, 0.705),
            "neck": (0, 0, 0.825), "head": (0, 0, 0.915), "head_top": (0, 0, 1.0),

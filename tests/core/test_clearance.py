@@ -8,18 +8,18 @@ import io
 import numpy as np
 import pytest
 
-from ingress_addon.core import layout as core_layout
-from ingress_addon.core.anthropometry import RATIOS
-from ingress_addon.core.body import HEAD_CENTRE_FRACTION
-from ingress_addon.core.clearance import (
+from ingress_addon.core.body.anthropometry import RATIOS
+from ingress_addon.core.body.skeleton import JOINTS
+from ingress_addon.core.body.volumes import HEAD_CENTRE_FRACTION
+from ingress_addon.core.car import layout as core_layout
+from ingress_addon.core.car.clearance import (
     EXCLUDED_PARTS,
     SUPPORT_PARTS,
     ClearanceError,
     clearance_table,
     min_clearance,
 )
-from ingress_addon.core.mockup import FRAME_THICKNESS, build_parts
-from ingress_addon.core.skeleton import JOINTS
+from ingress_addon.core.car.mockup import FRAME_THICKNESS, build_parts
 
 H = 1.75
 LAYOUT = core_layout.preset("car1_small_wagon")
@@ -149,8 +149,8 @@ def test_bad_input():
 
 
 def test_exact_segment_box_distance_matches_a_dense_search():
-    from ingress_addon.core.body import exact_segment_box_distance as segment_box_distance
-    from ingress_addon.core.body import point_box_distance
+    from ingress_addon.core.body.volumes import exact_segment_box_distance as segment_box_distance
+    from ingress_addon.core.body.volumes import point_box_distance
 
     rng = np.random.default_rng(3)
     n = 300

@@ -14,10 +14,10 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from ingress_addon.core.capture import load_capture  # noqa: E402
-from ingress_addon.core.events import check_events, detect_events, label  # noqa: E402
-from ingress_addon.core.layout import PRESETS  # noqa: E402
-from ingress_addon.core.skeleton import EVENTS, Motion  # noqa: E402
+from ingress_addon.core.body.skeleton import EVENTS, Motion  # noqa: E402
+from ingress_addon.core.car.layout import PRESETS  # noqa: E402
+from ingress_addon.core.feature.events import check_events, detect_events, label  # noqa: E402
+from ingress_addon.core.io.capture import load_capture  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 CLIPS = sorted((REPO / "sample_data" / "clips").glob("*.bvh"))

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from _poses import standing
 
-from ingress_addon.core import features as feat
-from ingress_addon.core.layout import Layout
-from ingress_addon.core.skeleton import EVENTS, JOINTS, Motion
+from ingress_addon.core.body.skeleton import EVENTS, JOINTS, Motion
+from ingress_addon.core.car.layout import Layout
+from ingress_addon.core.feature import features as feat
 
 
 def named(p: np.ndarray) -> dict[str, float]:
@@ -152,8 +152,8 @@ def test_car_frame_known_answers():
 
 def test_mirrored_motion_through_mirrored_layout_has_the_same_feature():
     """A real sample clip (left-hand door) and its mirror image through the right-hand door."""
-    from ingress_addon.core.capture import load_capture
-    from ingress_addon.core.events import detect_events
+    from ingress_addon.core.feature.events import detect_events
+    from ingress_addon.core.io.capture import load_capture
 
     clips = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
     cap = load_capture(clips / "car2_wagon_B_hips_first_M50_t0.bvh")

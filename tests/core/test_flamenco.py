@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from ingress_addon.core import sweep as core_sweep
+from ingress_addon.core.review import sweep as core_sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(ROOT, "farm", "flamenco", "ingress-sweep.js")
@@ -93,7 +93,7 @@ def test_job_tasks_commands_and_arguments(tmp_path):
     clip = tasks["clip-00020"]
     assert clip["type"] == "blender" and clip["dependencies"] == ["review-00020"]
     assert clip["commands"][0]["parameters"]["exe"] == "{blender}"
-    # the render command on the paths core.sweep gives the review of that design
+    # the render command on the paths core.review.sweep gives the review of that design
     args = clip["commands"][0]["parameters"]["args"]
     assert args[args.index("--") + 1:] == core_sweep.render_args("/farm/out", 20)
 

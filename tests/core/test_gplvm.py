@@ -1,4 +1,4 @@
-"""Tests of ingress_addon.core.gplvm (the GPLVM map, METHOD.md sections 5-6).
+"""Tests of ingress_addon.core.map.gplvm (the GPLVM map, METHOD.md sections 5-6).
 
 Known answers use the oil-flow data in ``tests/data/oilflow`` (PROVENANCE.md there). The full GPLVM
 on the 1000-point set takes minutes, not seconds, so it is not here: benchmarks/bench_gplvm.py runs
@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ingress_addon.core import gplvm
-from ingress_addon.core.gplvm import GPLVM, Cancelled, loo_nn_errors, pca, variance_grid
+from ingress_addon.core.map import gplvm
+from ingress_addon.core.map.gplvm import GPLVM, Cancelled, loo_nn_errors, pca, variance_grid
 
 OIL = Path(__file__).resolve().parents[1] / "data" / "oilflow"
 

@@ -13,13 +13,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import bvh_fixtures as fx  # noqa: E402
 
 from ingress_addon.cli import main  # noqa: E402
-from ingress_addon.core.capture import (  # noqa: E402
+from ingress_addon.core.body.skeleton import EVENTS  # noqa: E402
+from ingress_addon.core.io.capture import (  # noqa: E402
     CaptureError,
     list_motion_files,
     load_capture,
     read_sidecar,
 )
-from ingress_addon.core.skeleton import EVENTS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 CLIPS = sorted((REPO / "sample_data" / "clips").glob("*.bvh"))

@@ -1,12 +1,12 @@
-"""core/kinematics.py: the one forward kinematics (known answers, conventions, order independence)."""
+"""core/body/kinematics.py: the one forward kinematics (known answers, conventions, order independence)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ingress_addon.core import kinematics as kin
-from ingress_addon.core.bvh import read_bvh
+from ingress_addon.core.body import kinematics as kin
+from ingress_addon.core.io.bvh import read_bvh
 
 
 def _rot(axis: str, a: float) -> np.ndarray:

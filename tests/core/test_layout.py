@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from ingress_addon.core import layout as lay
-from ingress_addon.core.layout import Layout, LayoutError
+from ingress_addon.core.car import layout as lay
+from ingress_addon.core.car.layout import Layout, LayoutError
 
 PAPER = {  # Table 1 of the paper: d and s in mm
     "car1_small_wagon": (927, 0),

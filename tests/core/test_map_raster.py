@@ -8,7 +8,7 @@ import zlib
 import numpy as np
 import pytest
 
-from ingress_addon.core import map_raster as raster
+from ingress_addon.core.plot import map_raster as raster
 
 
 def decode_png(data: bytes) -> np.ndarray:
@@ -124,7 +124,7 @@ def test_write_png_failure_leaves_nothing(tmp_path):
 
 
 def test_render_motion_map_uses_absolute_shading():
-    from ingress_addon.core import gplvm, motion_map
+    from ingress_addon.core.map import gplvm, motion_map
 
     rng = np.random.default_rng(0)
     y = np.vstack([rng.normal(0, 0.1, (6, 10)), rng.normal(1, 0.1, (6, 10))])

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from ingress_addon.core import layout as lay
-from ingress_addon.core import mockup as mk
-from ingress_addon.core.layout import LayoutError
+from ingress_addon.core.car import layout as lay
+from ingress_addon.core.car import mockup as mk
+from ingress_addon.core.car.layout import LayoutError
 
 PARTS = {"ground", "roof_rail", "pillar_front", "pillar_rear", "sill", "car_floor", "seat_cushion",
          "seat_back", "door_plane", "roof", "roof_side"}

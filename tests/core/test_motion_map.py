@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from _poses import standing
 
-from ingress_addon.core import gplvm, motion_map
-from ingress_addon.core.features import MOTION_DIM
-from ingress_addon.core.motion_map import MapInputError, MotionEntry
-from ingress_addon.core.skeleton import EVENTS, JOINTS, Motion
+from ingress_addon.core.body.skeleton import EVENTS, JOINTS, Motion
+from ingress_addon.core.feature.features import MOTION_DIM
+from ingress_addon.core.map import gplvm, motion_map
+from ingress_addon.core.map.motion_map import MapInputError, MotionEntry
 
 EVENT_FRAMES = {e: 2 + 3 * k for k, e in enumerate(EVENTS)}
 
@@ -235,7 +235,7 @@ def test_cancel_through_callback_raises_and_returns_nothing():
 
 
 def test_blas_threads_limited_during_fit_and_restored():
-    from ingress_addon.core import blas
+    from ingress_addon.core.map import blas
 
     controls = blas._openblas_controls()
     if not controls:

@@ -10,8 +10,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import bvh_fixtures as fx  # noqa: E402
 
-from ingress_addon.core.bvh import parse_bvh, read_bvh  # noqa: E402
-from ingress_addon.core.naming import (  # noqa: E402
+from ingress_addon.core.body.skeleton import CMU_NAMES, JOINTS, REQUIRED_JOINTS  # noqa: E402
+from ingress_addon.core.io.bvh import parse_bvh, read_bvh  # noqa: E402
+from ingress_addon.core.io.naming import (  # noqa: E402
     Mapping,
     MappingError,
     MissingJointsError,
@@ -20,7 +21,6 @@ from ingress_addon.core.naming import (  # noqa: E402
     parse_overrides,
     split_name,
 )
-from ingress_addon.core.skeleton import CMU_NAMES, JOINTS, REQUIRED_JOINTS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -1,4 +1,4 @@
-"""Layout-space prediction (core.predict): weights, blending, constraint step, range reporting, errors."""
+"""Layout-space prediction: weights, blending, constraint step, range reporting, errors."""
 
 import io
 import os
@@ -6,10 +6,10 @@ import os
 import numpy as np
 import pytest
 
-from ingress_addon.core import constraints
-from ingress_addon.core import layout as core_layout
-from ingress_addon.core import predict as core_predict
-from ingress_addon.core.skeleton import JOINTS
+from ingress_addon.core.body.skeleton import JOINTS
+from ingress_addon.core.car import layout as core_layout
+from ingress_addon.core.synthesis import constraints
+from ingress_addon.core.synthesis import predict as core_predict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PELVIS = JOINTS.index("pelvis")
@@ -105,7 +105,7 @@ def test_constraint_step_puts_the_pelvis_on_a_new_seat(captured, predictor):
 
 def test_prediction_is_synthesis_with_the_layout_weights(captured, predictor):
     """One adaptation: the prediction equals issue 10's synthesize_weighted with its weights."""
-    from ingress_addon.core.synthesis import synthesize_weighted
+    from ingress_addon.core.synthesis.synthesizer import synthesize_weighted
 
     car = next(c.layout for c in captured if c.layout.name == "car2_wagon")
     pred = predictor.predict(car, strategy="A_head_first", subject="M05", layout_weighting="nearest")
@@ -133,7 +133,7 @@ def test_reused_synthesiser_for_a_new_layout_equals_a_fresh_one(captured, predic
 
 
 def test_constraint_step_keeps_the_head_clear_of_a_lower_roof_rail(captured, predictor):
-    from ingress_addon.core.clearance import clearance_table
+    from ingress_addon.core.car.clearance import clearance_table
 
     low = core_layout.with_values(core_layout.preset("car3_sports"), d=0.60)
     tall = [c for c in captured if c.label == "A_head_first" and c.subject == "M95"]
@@ -147,11 +147,11 @@ def test_constraint_step_keeps_the_head_clear_of_a_lower_roof_rail(captured, pre
 
 
 def test_links_are_the_target_manikins(predictor):
-    from ingress_addon.core.manikin import Manikin, link_lengths_of
+    from ingress_addon.core.body.manikin import Manikin, link_lengths_of
 
     body = Manikin.from_stature(1.70)
     pred = predictor.predict(core_layout.preset("car2_wagon"), strategy="A_head_first", target=body)
-    from ingress_addon.core.skeleton import Motion
+    from ingress_addon.core.body.skeleton import Motion
 
     lengths = Motion(pred.positions, pred.fps).link_lengths()
     assert np.allclose(lengths, lengths[0], atol=1e-6)

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ingress_addon.core import font5x7, plot_raster
-from ingress_addon.core.capture import load_capture
-from ingress_addon.core.report import REPORT_MARK, ReportError, analyse, summary, write_report
-from ingress_addon.core.review import ReviewMotion
+from ingress_addon.core.io.capture import load_capture
+from ingress_addon.core.plot import font5x7, plot_raster
+from ingress_addon.core.review.clip import ReviewMotion
+from ingress_addon.core.review.report import REPORT_MARK, ReportError, analyse, summary, write_report
 
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
 CLIP = CLIPS / "car1_small_wagon_A_head_first_F05_t0.bvh"

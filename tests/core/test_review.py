@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ingress_addon.core import layout as core_layout
-from ingress_addon.core.review import (
+from ingress_addon.core.car import layout as core_layout
+from ingress_addon.core.review.clip import (
     ReviewError,
     clip_times,
     door_corners,

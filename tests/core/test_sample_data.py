@@ -1,9 +1,9 @@
 """Physical checks on every clip of sample_data/ (synthetic ingress captures), plus determinism.
 
 Each clip is read back from its BVH file with a small reader of this module (independent of the
-generator's FK) and, when available, with ingress_addon.core.bvh.read_bvh; the checks then run
+generator's FK) and, when available, with ingress_addon.core.io.bvh.read_bvh; the checks then run
 on the positions and joint rotations *from the file*.  Thresholds and ranges are the constants of
-tools/ingress_gen/checks.py and ingress_addon.core.checks (documented in sample_data/README.md);
+tools/ingress_gen/checks.py and ingress_addon.core.review.checks (documented in sample_data/README.md);
 the measured numbers
 are in the test ids' failure messages and in the summary test.
 """
@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ingress_addon.core.layout import PRESETS, from_dict
-from ingress_addon.core.skeleton import CMU_NAMES, EVENTS, JOINTS
+from ingress_addon.core.body.skeleton import CMU_NAMES, EVENTS, JOINTS
+from ingress_addon.core.car.layout import PRESETS, from_dict
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -191,8 +191,8 @@ def test_file_format_and_sidecar(name):
 
 @pytest.mark.parametrize("name", CLIPS[:6])
 def test_round_trip_project_reader(name):
-    """The project's own BVH reader (core/bvh.py) gives the same world positions as ours."""
-    bvh_mod = pytest.importorskip("ingress_addon.core.bvh")
+    """The project's own BVH reader (core/io/bvh.py) gives the same world positions as ours."""
+    bvh_mod = pytest.importorskip("ingress_addon.core.io.bvh")
     clip_ = bvh_mod.read_bvh(DATA / "clips" / f"{name}.bvh")
     pts = clip_.world_positions(end_sites=True)
     ours = clip(name)["bvh"]["world"]
@@ -378,7 +378,7 @@ def test_wider_sill_more_lateral_pelvis_travel(strategy):
     both motions must pass every physical check."""
     from ingress_gen import SUBJECTS, generate_checked
 
-    from ingress_addon.core.layout import with_values
+    from ingress_addon.core.car.layout import with_values
 
     base = PRESETS["car1_small_wagon"]
     extra = 0.25 - base.sill_width
@@ -553,7 +553,7 @@ joints are 0.052 H (+-8 %) above the cushion and the pelvis capsule's radius is 
 
 def _single_support(name: str) -> float:
     """Head first: time from the second foot leaving the ground to the buttocks on the cushion (s)."""
-    from ingress_addon.core import body
+    from ingress_addon.core.body import volumes as body
 
     c = clip(name)
     t = c["truth"]

@@ -1,4 +1,4 @@
-"""Design sweeps (core.sweep, core.heatmap, the sweep CLI): order, clearance, resume, merge, heat maps."""
+"""Design sweeps (review/sweep.py, plot/heatmap.py, the CLI): order, clearance, resume, merge, heat maps."""
 
 import itertools
 import os
@@ -8,10 +8,10 @@ import sys
 import numpy as np
 import pytest
 
-from ingress_addon.core import layout as core_layout
-from ingress_addon.core import predict as core_predict
-from ingress_addon.core import sweep as core_sweep
-from ingress_addon.core.body import clearances
+from ingress_addon.core.body.volumes import clearances
+from ingress_addon.core.car import layout as core_layout
+from ingress_addon.core.review import sweep as core_sweep
+from ingress_addon.core.synthesis import predict as core_predict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -62,8 +62,8 @@ def test_parse_values_and_bad_specs():
 
 
 def test_design_summary_uses_the_review_modules(library):
-    from ingress_addon.core.angles import joint_angles
-    from ingress_addon.core.clearance import min_clearance
+    from ingress_addon.core.body.angles import joint_angles
+    from ingress_addon.core.car.clearance import min_clearance
 
     design = core_sweep.Design(0, core_layout.with_values(core_layout.preset("car3_sports"), d=0.75),
                                "A_head_first", 1.8)
@@ -82,7 +82,7 @@ def test_design_summary_uses_the_review_modules(library):
 
 
 def test_obstacle_minimum_on_few_frames_equals_every_frame(library):
-    from ingress_addon.core.clearance import min_clearance
+    from ingress_addon.core.car.clearance import min_clearance
 
     predictor = core_predict.Predictor(library)
     cases = [(0.70, 0.05, "A_head_first", 1.86), (1.10, -0.05, "B_hips_first", 1.52),
@@ -121,7 +121,7 @@ def test_run_resume_merge_and_heat_map(tmp_path, library):
 
 
 def test_heat_map_field_is_the_worst_case_and_draws_the_margin_line():
-    from ingress_addon.core.heatmap import HeatGrid
+    from ingress_addon.core.plot.heatmap import HeatGrid
 
     g = HeatGrid("head_clearance_m", "d", "s", [0.8, 0.9, 1.0], [0.0, 0.1])
     for d, s, v in (
@@ -163,7 +163,7 @@ def test_cli_errors_are_one_line(tmp_path):
 def test_review_writes_the_design_motion_and_its_report(tmp_path, library):
     import json
 
-    from ingress_addon.core.capture import load_capture
+    from ingress_addon.core.io.capture import load_capture
 
     spec = _spec()
     out = str(tmp_path / "sw")
@@ -180,7 +180,7 @@ def test_review_writes_the_design_motion_and_its_report(tmp_path, library):
     # the report's minimum clearance is the one of the motion the design predicts at the review rate
     pred = core_sweep.predict_design(core_sweep.load_predictor(core_sweep.predictor_path(out)), design,
                                      core_sweep.REVIEW_FPS)
-    from ingress_addon.core.clearance import min_clearance
+    from ingress_addon.core.car.clearance import min_clearance
 
     got = summary["motions"][0]["min_clearance"]["mm"]
     want = min_clearance(pred.positions, design.stature, design.layout)[0] * 1000

@@ -8,15 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ingress_addon.core import checks
-from ingress_addon.core.anthropometry import segment_lengths
-from ingress_addon.core.bvh_export import write_bvh
-from ingress_addon.core.capture import load_capture
-from ingress_addon.core.constraints import Contacts, Projector
-from ingress_addon.core.layout import PRESETS
-from ingress_addon.core.manikin import Manikin, ManikinError, stature_for
-from ingress_addon.core.skeleton import EVENTS, JOINTS, LINKS
-from ingress_addon.core.synthesis import (
+from ingress_addon.core.body.anthropometry import segment_lengths
+from ingress_addon.core.body.manikin import Manikin, ManikinError, stature_for
+from ingress_addon.core.body.skeleton import EVENTS, JOINTS, LINKS
+from ingress_addon.core.car.layout import PRESETS
+from ingress_addon.core.io.bvh_export import write_bvh
+from ingress_addon.core.io.capture import load_capture
+from ingress_addon.core.review import checks
+from ingress_addon.core.synthesis.constraints import Contacts, Projector
+from ingress_addon.core.synthesis.synthesizer import (
     CONTACT_TOL,
     Exemplar,
     SynthesisError,
@@ -123,7 +123,7 @@ def test_reproduces_a_training_motion_at_its_own_weight(exemplars):
     """One-hot weights on the motion's own rig and car: retargeting, the order rule, time
     normalisation, keyframe deformation, contacts and lengths give the motion back within 1 mm.
     With the collision step on, that holds for a clip that keeps out of the mock-up itself; a clip
-    that puts a volume into a part (core.checks.body_parts), even by a millimetre, is changed there
+    that puts a volume into a part (core.review.checks.body_parts), even by a millimetre, is changed there
     (the projector allows no penetration) and is then checked to come out less deep, within 5 mm."""
     for i in range(0, len(exemplars), 3):
         ex = exemplars[i]

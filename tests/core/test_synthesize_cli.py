@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ingress_addon import cli
-from ingress_addon.core.capture import load_capture
+from ingress_addon.core.io.capture import load_capture
 
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
 

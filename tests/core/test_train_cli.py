@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from ingress_addon.cli import main
-from ingress_addon.core.motion_map import MotionMap
-from ingress_addon.core.skeleton import EVENTS
+from ingress_addon.core.body.skeleton import EVENTS
+from ingress_addon.core.map.motion_map import MotionMap
 
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
 PICK = [
@@ -189,7 +189,7 @@ def test_missing_file(tmp_path, capsys):
 
 
 def test_png_failure_leaves_nothing(clips, tmp_path, capsys, monkeypatch):
-    from ingress_addon.core import map_raster
+    from ingress_addon.core.plot import map_raster
 
     def broken(*_a, **_k):
         raise OSError(28, "No space left on device", str(tmp_path / "map.png"))

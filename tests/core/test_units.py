@@ -13,9 +13,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import bvh_fixtures as fx  # noqa: E402
 
-from ingress_addon.core.bvh import parse_bvh, read_bvh  # noqa: E402
-from ingress_addon.core.naming import map_clip  # noqa: E402
-from ingress_addon.core.units import (  # noqa: E402
+from ingress_addon.core.io.bvh import parse_bvh, read_bvh  # noqa: E402
+from ingress_addon.core.io.naming import map_clip  # noqa: E402
+from ingress_addon.core.io.units import (  # noqa: E402
     STATURE_RANGE,
     UNITS,
     Offset,

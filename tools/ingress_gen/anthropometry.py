@@ -1,11 +1,11 @@
-"""Synthetic subjects of the sample generator: a stature (proportions from core.anthropometry) and a
+"""Synthetic subjects of the sample generator: a stature (proportions from core.body.anthropometry) and a
 personal movement style."""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
-from ingress_addon.core.anthropometry import RATIOS, segment_lengths
+from ingress_addon.core.body.anthropometry import RATIOS, segment_lengths
 
 
 @dataclass(frozen=True)

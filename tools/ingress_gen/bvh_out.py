@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ingress_addon.core import kinematics
+from ingress_addon.core.body import kinematics
 
 from .kinematics import C_WORLD_TO_BVH, euler_to_matrix, matrix_to_euler
 from .rig import BVH_ORDER, RigJoint
@@ -49,7 +49,7 @@ def to_channels(rig: dict[str, RigJoint], root_pos: np.ndarray, local: dict[str,
 
 def channels_fk(rig: dict[str, RigJoint], channels: np.ndarray) -> dict[str, np.ndarray]:
     """World positions (metres, add-on frame) of every joint and End Site from file channels, by the
-    add-on's one forward kinematics (ingress_addon.core.kinematics) in the file's axes and units."""
+    add-on's one forward kinematics (ingress_addon.core.body.kinematics) in the file's axes and units."""
     offs = offsets_cm(rig)
     c = C_WORLD_TO_BVH
     parents = [BVH_ORDER.index(rig[n].parent) if rig[n].parent else -1 for n in BVH_ORDER]

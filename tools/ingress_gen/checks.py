@@ -1,4 +1,4 @@
-"""Checks of a generated clip: the core's physical checks (ingress_addon.core.checks: body volumes
+"""Checks of a generated clip: the core's physical checks (ingress_addon.core.review.checks: body volumes
 against every mock-up part, headroom, links, smoothness, feet, seated) plus what only generated data
 has: joint rotations inside normal ranges (JOINT_RANGES, from the rig's local rotations), the truth
 events holding at their frames (truth.py), and the strategy order (A: head before both hips; B: after).
@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ingress_addon.core import body
-from ingress_addon.core import checks as core_checks
-from ingress_addon.core.layout import Layout
-from ingress_addon.core.skeleton import EVENTS, JOINTS
+from ingress_addon.core.body import volumes as body
+from ingress_addon.core.body.skeleton import EVENTS, JOINTS
+from ingress_addon.core.car.layout import Layout
+from ingress_addon.core.review import checks as core_checks
 
 from . import truth
 

@@ -17,9 +17,9 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.spatial.transform import Rotation
 
-from ingress_addon.core import body
-from ingress_addon.core.layout import Layout, validate
-from ingress_addon.core.skeleton import JOINTS, Motion
+from ingress_addon.core.body import volumes as body
+from ingress_addon.core.body.skeleton import JOINTS, Motion
+from ingress_addon.core.car.layout import Layout, validate
 
 from . import checks, truth
 from .anthropometry import RATIOS, SUBJECTS, Subject

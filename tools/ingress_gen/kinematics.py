@@ -1,5 +1,5 @@
 """Rotations, Euler angles of the BVH channels and analytic two-link leg IK (the forward kinematics is
-ingress_addon.core.kinematics, used by rig.py and bvh_out.py).
+ingress_addon.core.body.kinematics, used by rig.py and bvh_out.py).
 
 Everything is vectorised over frames: rotation arrays are (F, 3, 3), positions (F, 3).
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ingress_addon.core import kinematics
-from ingress_addon.core.skeleton import CMU_NAMES, JOINTS
+from ingress_addon.core.body import kinematics
+from ingress_addon.core.body.skeleton import CMU_NAMES, JOINTS
 
 from .anthropometry import RATIOS, Subject
 
@@ -139,7 +139,7 @@ def forward_kinematics(
     rig: dict[str, RigJoint], root_pos: np.ndarray, local: dict[str, np.ndarray]
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """World positions (F, 3) of every canonical joint (and head_top) and world rotations (F, 3, 3),
-    by the add-on's one forward kinematics (ingress_addon.core.kinematics)."""
+    by the add-on's one forward kinematics (ingress_addon.core.body.kinematics)."""
     parents = [BVH_ORDER.index(rig[n].parent) if rig[n].parent else -1 for n in BVH_ORDER]
     rot = np.stack([local[n] for n in BVH_ORDER], axis=1)
     trans = np.broadcast_to(np.array([rig[n].offset for n in BVH_ORDER], float), rot.shape[:2] + (3,)).copy()

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ingress_addon.core.layout import Layout
-from ingress_addon.core.mockup import SEAT_SIZE
+from ingress_addon.core.car.layout import Layout
+from ingress_addon.core.car.mockup import SEAT_SIZE
 
 from .anthropometry import RATIOS, Subject
 

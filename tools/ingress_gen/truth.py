@@ -1,13 +1,13 @@
 """Ground-truth event frames of a generated clip, from the FOOT VOLUME touching its support.
 
-This is a physical definition, deliberately not the event detector's (ingress_addon/core/events.py
+This is a physical definition, deliberately not the event detector's (ingress_addon/core/feature/events.py
 looks at joint heights above their own flat-foot level with a centimetre threshold and a speed
 limit, as it must for real captures).  Here the generator knows the body: the foot is the
-heel-to-ball capsule of core.body (its underside is the sole), and the support under a point is the
+heel-to-ball capsule of core.body.volumes (its underside is the sole), and the support under a point is the
 ground (y < 0), the sill top (0 <= y < sill_width) or the car floor (y >= sill_width).
 
 * contact gap of a foot = the lowest gap between its capsule's underside (heel end and ball end)
-  and the support under that end (core.checks.foot_contact_height, with the sill top over the sill);
+  and the support under that end (core.review.checks.foot_contact_height, with the sill top over the sill);
 * **foot off ground**: the first frame at which the gap exceeds CONTACT_GAP (the whole foot has left
   the ground it stood on from frame 0);
 * **ankle crosses door plane**: the first frame with ankle_y >= 0;
@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ingress_addon.core import body
-from ingress_addon.core.anthropometry import RATIOS
-from ingress_addon.core.layout import Layout
-from ingress_addon.core.skeleton import EVENTS, JOINTS
+from ingress_addon.core.body import volumes as body
+from ingress_addon.core.body.anthropometry import RATIOS
+from ingress_addon.core.body.skeleton import EVENTS, JOINTS
+from ingress_addon.core.car.layout import Layout
 
 CONTACT_GAP = 0.001
 """A foot touches its support while its volume is within 1 mm of it: the written channels have

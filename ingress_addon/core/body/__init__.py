@@ -1,0 +1,1 @@
+"""The human body: skeleton, forward kinematics, proportions, joint angles, rig rotations, volumes."""

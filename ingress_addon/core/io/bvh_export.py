@@ -1,0 +1,146 @@
+"""BVH export of a synthesised motion (CMU-style names, centimetres, Y up) plus its JSON sidecar.
+
+The skeleton is the target's rest pose (core.body.manikin.Manikin.rest): every canonical joint is a BVH
+joint named as in skeleton.CMU_NAMES except head_top, which is the Head's End Site; the toes and
+hands end in End Sites too.  The rotations are pose_fit.segment_rotations of the motion, so the
+file's forward kinematics gives back the joint positions (to the 4 written decimals of a
+centimetre).  File axes: BVH (x, y, z) = add-on world (x, z, -y) x 100, as the sample data, so
+Blender's BVH importer with its defaults and this add-on's import (unit and up axis detected) read
+it back in the add-on frame.  The sidecar (``<stem>.json``) carries the layout, the event frames,
+the map point and what took part, so the add-on's training can use the events as given
+(``train --events sidecar``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from ..body.anthropometry import RATIOS
+from ..body.manikin import Manikin
+from ..body.pose_fit import segment_rotations
+from ..body.skeleton import CMU_NAMES, JOINTS, PARENT
+
+C_WORLD_TO_BVH = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+ORDER = "ZXY"
+DECIMALS = 4
+BVH_JOINTS = tuple(j for j in JOINTS if j != "head_top")
+_I = {j: i for i, j in enumerate(JOINTS)}
+
+
+def _axis(a: str, angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    o, z = np.ones_like(angle), np.zeros_like(angle)
+    if a == "X":
+        rows = [[o, z, z], [z, c, -s], [z, s, c]]
+    elif a == "Y":
+        rows = [[c, z, s], [z, o, z], [-s, z, c]]
+    else:
+        rows = [[c, -s, z], [s, c, z], [z, z, o]]
+    return np.stack([np.stack(r, -1) for r in rows], -2)
+
+
+def euler_to_matrix(deg: np.ndarray, order: str = ORDER) -> np.ndarray:
+    """(F, 3) degrees in channel order -> (F, 3, 3) = R_a0 @ R_a1 @ R_a2 (BVH convention)."""
+    rad = np.radians(deg)
+    m = _axis(order[0], rad[:, 0]) @ _axis(order[1], rad[:, 1]) @ _axis(order[2], rad[:, 2])
+    return m
+
+
+def matrix_to_euler_zxy(m: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) -> (F, 3) degrees (Z, X, Y) with R = Rz @ Rx @ Ry."""
+    # R = Rz Rx Ry: R[2,1] = sin x; R[2,0] = -cos x sin y; R[2,2] = cos x cos y;
+    # R[0,1] = -sin z cos x; R[1,1] = cos z cos x
+    x = np.arcsin(np.clip(m[:, 2, 1], -1.0, 1.0))
+    y = np.arctan2(-m[:, 2, 0], m[:, 2, 2])
+    z = np.arctan2(-m[:, 0, 1], m[:, 1, 1])
+    near = np.abs(m[:, 2, 1]) > 1.0 - 1e-9  # gimbal lock: put all of the remaining turn into z
+    if near.any():
+        y = np.where(near, 0.0, y)
+        z = np.where(near, np.arctan2(m[:, 1, 0], m[:, 0, 0]), z)
+    return np.degrees(np.stack([z, x, y], axis=1))
+
+
+def _end_offsets(rest: np.ndarray) -> dict[str, np.ndarray]:
+    tip = RATIOS["toe_tip"] / RATIOS["toe_forward"]
+    out = {"head": rest[_I["head_top"]] - rest[_I["head"]]}
+    for s in ("l", "r"):
+        out[f"toe_{s}"] = tip * (rest[_I[f"toe_{s}"]] - rest[_I[f"ankle_{s}"]])
+        fore = rest[_I[f"wrist_{s}"]] - rest[_I[f"elbow_{s}"]]
+        out[f"wrist_{s}"] = 0.5 * RATIOS["hand"] / RATIOS["forearm"] * fore  # to the middle of the hand
+    return out
+
+
+def _fmt(v: float) -> str:
+    s = f"{v:.{DECIMALS}f}"
+    return "0.0000" if s == "-0.0000" else s
+
+
+def bvh_text(positions: np.ndarray, fps: float, target: Manikin) -> str:
+    """The BVH file of a (F, joints, 3) motion on the target's skeleton."""
+    p = np.asarray(positions, dtype=float)
+    rest = target.rest
+    rot = segment_rotations(p, rest)
+    c = C_WORLD_TO_BVH
+    ends = _end_offsets(rest)
+    children: dict[str | None, list[str]] = {}
+    for j in BVH_JOINTS:
+        children.setdefault(PARENT[j], []).append(j)
+    lines = ["HIERARCHY"]
+    cols = [np.round(p[:, _I["pelvis"]] @ c.T * 100.0, DECIMALS)]
+    order: list[str] = []
+
+    def emit(j: str, depth: int) -> None:
+        ind = "  " * depth
+        par = PARENT[j]
+        off = rest[_I[j]] - (rest[_I[par]] if par else 0.0) if par else rest[_I[j]]
+        lines.append(f"{ind}{'ROOT' if par is None else 'JOINT'} {CMU_NAMES[j]}")
+        lines.append(f"{ind}{{")
+        lines.append(f"{ind}  OFFSET {' '.join(_fmt(v) for v in c @ off * 100.0)}")
+        rchan = " ".join(f"{a}rotation" for a in ORDER)
+        lines.append(f"{ind}  CHANNELS {'6 Xposition Yposition Zposition ' if par is None else '3 '}{rchan}")
+        order.append(j)
+        for ch in children.get(j, []):
+            emit(ch, depth + 1)
+        if j in ends:
+            lines.extend([f"{ind}  End Site", f"{ind}  {{",
+                          f"{ind}    OFFSET {' '.join(_fmt(v) for v in c @ ends[j] * 100.0)}", f"{ind}  }}"])
+        lines.append(f"{ind}}}")
+
+    emit("pelvis", 0)
+    for j in order:
+        par = PARENT[j]
+        local = rot[:, _I[j]] if par is None else np.swapaxes(rot[:, _I[par]], -1, -2) @ rot[:, _I[j]]
+        cols.append(np.round(matrix_to_euler_zxy(c @ local @ c.T), DECIMALS))
+    data = np.concatenate(cols, axis=1)
+    lines += ["MOTION", f"Frames: {p.shape[0]}", f"Frame Time: {1.0 / fps:.9f}"]
+    lines += [" ".join(_fmt(v) for v in row) for row in data]
+    return "\n".join(lines) + "\n"
+
+
+def write_bvh(path: str | os.PathLike, positions: np.ndarray, fps: float, target: Manikin,
+              sidecar: dict[str, Any] | None = None) -> str:
+    """Write the BVH (and ``<stem>.json`` when a sidecar is given); returns the BVH path."""
+    path = os.fspath(path)
+    text = bvh_text(positions, fps, target)
+    with open(path, "w", encoding="ascii") as fh:
+        fh.write(text)
+    if sidecar is not None:
+        with open(os.path.splitext(path)[0] + ".json", "w", encoding="utf-8") as fh:
+            json.dump(sidecar, fh, indent=1, default=_json_default)
+            fh.write("\n")
+    return path
+
+
+def _json_default(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    raise TypeError(f"cannot write {type(v).__name__} to JSON")

@@ -1,0 +1,1 @@
+"""Review: what a clip shows, the physical checks, the review report and design sweeps."""

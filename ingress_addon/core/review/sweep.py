@@ -1,0 +1,610 @@
+"""Design sweeps: layouts x strategies x statures -> one CSV row per design (pure numpy).
+
+Designs are numbered in a fixed mixed-radix order (grid parameters outermost, in the order given,
+then strategies, then statures), so design i and chunk k are known without listing the others:
+a farm task, a local worker and the merge all agree on them.
+
+Output folder layout (the same locally and on a farm)::
+
+    DIR/sweep.json           the spec (written once; a different spec in the same folder is refused)
+    DIR/predictor.npz        the captured motions and the fitted GP kernel every worker loads
+    DIR/chunks/chunk_00000.csv   one file per chunk, written to a temporary name and renamed when
+                                 complete, so an interrupted sweep redoes only unfinished chunks
+    DIR/sweep.csv            the merge: all chunks in design order
+    DIR/heatmap_<metric>_<p>_<q>.png
+
+Per design the prediction (core.synthesis.predict, through synthesis' constraint step) is made at SWEEP_FPS;
+clearance (core.car.clearance: every body volume x every obstacle of the mock-up x every frame, one
+batched call) and flexion (core.body.angles) are read from it.  A chunk evaluates its designs grouped by
+(strategy, stature, seat), so the prepared synthesiser is reused across roofs and doors, and writes
+the rows in design order.  Memory is flat in the grid
+size: rows are streamed chunk by chunk, the merge streams lines, heat maps accumulate per grid cell.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import uuid
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ..body.angles import joint_angles
+from ..body.skeleton import JOINTS
+from ..body.volumes import body_volumes
+from ..car.clearance import SUPPORT_PARTS, clearance_table, measured_parts
+from ..car.layout import LENGTH_FIELDS, Layout, LayoutError, from_dict, validate
+from ..synthesis.predict import Library, Prediction, Predictor, seat_key
+
+SPEC_FORMAT = "ingress_addon.sweep"
+SWEEP_FPS = 12.0
+"""Frame rate of the predicted motions a sweep evaluates (the clip is ~4-5 s: ~55 frames, every
+frame through the constraint step and the clearance; the review of a design renders at full rate)."""
+HEAD_PARTS = ("roof_rail", "roof_side", "roof")
+PREFILTER_BAND = 0.03
+"""obstacle_minimum measures exactly first the frames whose lower bound is within this (m) of the lowest."""
+
+DESIGN_COLUMNS = ("design", "strategy", "stature") + tuple(LENGTH_FIELDS)
+RESULT_COLUMNS = (
+    "min_clearance_m",
+    "min_clearance_body",
+    "min_clearance_part",
+    "min_clearance_t",
+    "head_clearance_m",
+    "peak_trunk_flexion_deg",
+    "peak_neck_flexion_deg",
+    "ingress_s",
+    "duration_s",
+    "uncertainty_m",
+    "outside",
+)
+COLUMNS = DESIGN_COLUMNS + RESULT_COLUMNS
+HEATMAP_METRICS = (
+    "head_clearance_m",
+    "min_clearance_m",
+    "peak_trunk_flexion_deg",
+    "peak_neck_flexion_deg",
+    "ingress_s",
+)
+
+_J = {j: i for i, j in enumerate(JOINTS)}
+
+
+class SweepError(ValueError):
+    """A sweep that cannot run (bad spec, a folder holding another sweep, missing chunks)."""
+
+
+# --------------------------------------------------------------------------------------------
+# the spec and its designs
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Design:
+    index: int
+    layout: Layout
+    strategy: str
+    stature: float
+
+
+@dataclass
+class SweepSpec:
+    """What to sweep: a base layout with a grid of parameter values, or a list of layouts."""
+
+    base: Layout
+    grid: dict[str, list[float]] = field(default_factory=dict)
+    layouts: list[Layout] = field(default_factory=list)
+    strategies: list[str] = field(default_factory=list)
+    statures: list[float] = field(default_factory=lambda: [1.75])
+    chunk_size: int = 100
+    margin: float = 0.02
+    fps: float = SWEEP_FPS
+
+    def __post_init__(self) -> None:
+        for name, values in self.grid.items():
+            if name not in LENGTH_FIELDS:
+                raise SweepError(
+                    f"grid parameter {name!r} is not a layout length " f"({', '.join(LENGTH_FIELDS)})"
+                )
+            if not values:
+                raise SweepError(f"grid parameter {name!r} has no values")
+            if any(not math.isfinite(v) for v in values):
+                raise SweepError(f"grid parameter {name!r}: values must be finite numbers")
+        if self.grid and self.layouts:
+            raise SweepError("give a grid or a list of layouts, not both")
+        if not self.strategies:
+            raise SweepError("no strategy to sweep")
+        if not self.statures or any(not (0.5 < s < 2.6) for s in self.statures):
+            raise SweepError(f"statures must be in 0.5 .. 2.6 m, got {self.statures}")
+        if self.chunk_size < 1:
+            raise SweepError("chunk size must be at least 1")
+        if not (math.isfinite(self.fps) and self.fps >= 2.0):
+            raise SweepError(f"frame rate must be at least 2 fps, got {self.fps}")
+
+    @property
+    def layout_count(self) -> int:
+        if self.layouts:
+            return len(self.layouts)
+        return int(np.prod([len(v) for v in self.grid.values()])) if self.grid else 1
+
+    @property
+    def count(self) -> int:
+        return self.layout_count * len(self.strategies) * len(self.statures)
+
+    @property
+    def chunks(self) -> int:
+        return -(-self.count // self.chunk_size)
+
+    def design(self, index: int) -> Design:
+        """Design ``index`` (mixed radix: grid parameters, then strategy, then stature)."""
+        if not 0 <= index < self.count:
+            raise IndexError(f"design {index} outside 0..{self.count - 1}")
+        rest, k_stat = divmod(index, len(self.statures))
+        k_lay, k_strat = divmod(rest, len(self.strategies))
+        if self.layouts:
+            layout = self.layouts[k_lay]
+        else:
+            values = {}
+            for name, vals in reversed(list(self.grid.items())):
+                k_lay, k = divmod(k_lay, len(vals))
+                values[name] = float(vals[k])
+            layout = replace(self.base, **values)
+        return Design(index, layout, self.strategies[k_strat], float(self.statures[k_stat]))
+
+    def chunk_range(self, chunk: int) -> range:
+        if not 0 <= chunk < self.chunks:
+            raise SweepError(f"chunk {chunk} outside 0..{self.chunks - 1}")
+        return range(chunk * self.chunk_size, min(self.count, (chunk + 1) * self.chunk_size))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": SPEC_FORMAT,
+            "version": 1,
+            "base": self.base.to_dict(),
+            "grid": {k: [float(v) for v in vals] for k, vals in self.grid.items()},
+            "layouts": [lay.to_dict() for lay in self.layouts],
+            "strategies": list(self.strategies),
+            "statures": [float(s) for s in self.statures],
+            "chunk_size": int(self.chunk_size),
+            "margin": float(self.margin),
+            "fps": float(self.fps),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "sweep spec") -> SweepSpec:
+        if data.get("format") != SPEC_FORMAT:
+            raise SweepError(f"{source}: not a sweep spec")
+        try:
+            return cls(
+                base=from_dict(data["base"], source=source),
+                grid={str(k): [float(v) for v in vals] for k, vals in data.get("grid", {}).items()},
+                layouts=[from_dict(d, source=source) for d in data.get("layouts", [])],
+                strategies=[str(s) for s in data["strategies"]],
+                statures=[float(s) for s in data["statures"]],
+                chunk_size=int(data["chunk_size"]),
+                margin=float(data["margin"]),
+                fps=float(data.get("fps", SWEEP_FPS)),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, (SweepError, LayoutError)):
+                raise
+            raise SweepError(f"{source}: incomplete or broken sweep spec ({exc})") from None
+
+
+def parse_values(text: str, name: str = "value") -> list[float]:
+    """'0.8:1.1:7' (start:stop:count, both ends included) or '0.8,0.9,1.0' -> floats."""
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            count = int(n)
+            if count < 1:
+                raise ValueError
+            return [float(v) for v in np.linspace(float(a), float(b), count)]
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise SweepError(
+            f"{name}: {text!r} is neither START:STOP:COUNT nor a comma list of numbers"
+        ) from None
+
+
+# --------------------------------------------------------------------------------------------
+# evaluating one design
+# --------------------------------------------------------------------------------------------
+
+
+def head_clearance(positions: np.ndarray, stature: float, layout: Layout) -> float:
+    """Smallest clearance of the head sphere alone to the roof rail, cant rail and roof (m)."""
+    parts = [p for p in HEAD_PARTS if p in measured_parts(layout)]
+    if not parts:
+        return math.inf
+    head = positions[:, [_J["head"], _J["head_top"]]]
+    table = clearance_table(head, stature, layout, joints=("head", "head_top"), parts=parts)
+    return float(np.nanmin(table.distance))
+
+
+def obstacle_minimum(positions: np.ndarray, stature: float, layout: Layout) -> tuple[float, str, str, int]:
+    """core.car.clearance.min_clearance (metres, volume, part, frame), measured only on the frames that can
+    hold it.
+
+    A lower bound per frame (each volume's bounding box to each obstacle box, minus its radius) is
+    cheap; the exact clearance (core.car.clearance) is then taken on the frames whose bound is below the
+    best exact value found, nearest first, so the answer is the same as over every frame.
+    """
+    boxes = measured_parts(layout)
+    obstacles = [k for k in boxes if k not in SUPPORT_PARTS]
+    lo = np.array([boxes[k][0] for k in obstacles])
+    hi = np.array([boxes[k][1] for k in obstacles])
+    caps = body_volumes(positions, stature)
+    a = np.stack([c.a for c in caps], axis=1)  # (F, C, 3)
+    b = np.stack([c.b for c in caps], axis=1)
+    r = np.array([c.radius for c in caps])
+    c_lo, c_hi = np.minimum(a, b)[:, :, None], np.maximum(a, b)[:, :, None]
+    gap = np.maximum(np.maximum(lo - c_hi, c_lo - hi), 0.0)  # (F, C, K, 3)
+    bound = (np.linalg.norm(gap, axis=-1) - r[None, :, None]).min(axis=(1, 2))  # (F,)
+    best = (math.inf, "", "", -1)
+    # first the frames nearest by the bound, then (at most once more) every frame the bound cannot rule out
+    first = np.flatnonzero(bound <= bound.min() + PREFILTER_BAND)
+    for frames in (first, None):
+        if frames is None:
+            rest = np.ones(len(bound), bool)
+            rest[first] = False
+            frames = np.flatnonzero(rest & (bound < best[0]))
+        if frames.size == 0:
+            continue
+        dist, body, part, k = clearance_table(positions[frames], stature, layout, parts=obstacles).worst()
+        if dist < best[0] or (dist == best[0] and frames[k] < best[3]):
+            best = (dist, body, part, int(frames[k]))
+    return best
+
+
+def summarise(pred: Prediction) -> dict[str, Any]:
+    """The per-design numbers of the CSV from one prediction (review issue's clearance and angles)."""
+    dist, body, part, frame = obstacle_minimum(pred.positions, pred.stature, pred.layout)
+    angles = joint_angles(pred.positions)
+    return {
+        "min_clearance_m": dist,
+        "min_clearance_body": body,
+        "min_clearance_part": part,
+        "min_clearance_t": frame / max(pred.frames - 1, 1),
+        "head_clearance_m": head_clearance(pred.positions, pred.stature, pred.layout),
+        "peak_trunk_flexion_deg": float(np.nanmax(angles["trunk_flexion"])),
+        "peak_neck_flexion_deg": float(np.nanmax(angles["neck_flexion"])),
+        "ingress_s": pred.ingress_s,
+        "duration_s": pred.duration_s,
+        "uncertainty_m": pred.uncertainty_m if pred.uncertainty_m is not None else float("nan"),
+        "outside": pred.summary_outside(),
+    }
+
+
+def predict_design(predictor: Predictor, design: Design, fps: float = SWEEP_FPS) -> Prediction:
+    return predictor.predict(validate(design.layout), strategy=design.strategy, stature=design.stature,
+                             fps=fps, name=f"design {design.index}")
+
+
+def evaluate(predictor: Predictor, design: Design, fps: float = SWEEP_FPS) -> dict[str, Any]:
+    """One CSV row: the design's values and its predicted-motion summary."""
+    row = {
+        "design": design.index,
+        "strategy": design.strategy,
+        "stature": design.stature,
+        **{f: getattr(design.layout, f) for f in LENGTH_FIELDS},
+    }
+    row.update(summarise(predict_design(predictor, design, fps)))
+    return row
+
+
+def format_row(row: Mapping[str, Any]) -> list[str]:
+    """Fixed formatting, so a farm run and a local run give byte-identical CSVs."""
+    out = []
+    for col in COLUMNS:
+        v = row[col]
+        if isinstance(v, float):
+            out.append("nan" if math.isnan(v) else f"{v:.6f}")
+        else:
+            out.append(str(v))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# the output folder: plan, chunks, merge
+# --------------------------------------------------------------------------------------------
+
+
+def spec_path(out_dir: str) -> str:
+    return os.path.join(out_dir, "sweep.json")
+
+
+def predictor_path(out_dir: str) -> str:
+    return os.path.join(out_dir, "predictor.npz")
+
+
+def chunk_path(out_dir: str, chunk: int) -> str:
+    return os.path.join(out_dir, "chunks", f"chunk_{chunk:05d}.csv")
+
+
+def _atomic_write(path: str, data: bytes) -> None:
+    folder, name = os.path.split(path)
+    tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:10]}.tmp")
+    try:
+        with open(tmp, "xb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def plan(spec: SweepSpec, library: Library, out_dir: str) -> None:
+    """Write the spec and the predictor into ``out_dir`` (once; a different spec there is refused)."""
+    os.makedirs(os.path.join(out_dir, "chunks"), exist_ok=True)
+    text = json.dumps(spec.to_dict(), indent=1, sort_keys=True) + "\n"
+    if os.path.exists(spec_path(out_dir)):
+        old = load_spec(out_dir)
+        if old.to_dict() != spec.to_dict():
+            raise SweepError(
+                f"{out_dir}: holds another sweep (sweep.json differs); use a new folder or " "remove it"
+            )
+    else:
+        _atomic_write(spec_path(out_dir), text.encode())
+    if not os.path.exists(predictor_path(out_dir)):
+        predictor = Predictor(library)
+        predictor.kernel(True)  # fitted once here, so every worker uses the same one
+        missing = sorted(set(spec.strategies) - set(predictor.strategies))
+        if missing:
+            raise SweepError(
+                f"no captured motion of strategy {', '.join(missing)} "
+                f"(known: {', '.join(predictor.strategies)})"
+            )
+        tmp = predictor_path(out_dir) + f".{uuid.uuid4().hex[:8]}.tmp"
+        with open(tmp, "wb") as fh:
+            save_predictor(predictor, fh)
+        os.replace(tmp, predictor_path(out_dir))
+
+
+def save_predictor(predictor: Predictor, fh) -> None:
+    buf = io.BytesIO()
+    predictor.lib.save(buf)
+    kernels = {k: [v.linear, v.rbf, v.lengthscale] for k, v in predictor._kernels.items()}
+    np.savez(fh, library=np.frombuffer(buf.getvalue(), np.uint8), kernels=np.array(json.dumps(kernels)))
+
+
+def load_predictor(path: str) -> Predictor:
+    from ..synthesis.predict import LayoutKernel
+
+    name = os.path.basename(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            lib_bytes = z["library"].tobytes()
+            kernels = json.loads(str(z["kernels"]))
+    except (OSError, KeyError, ValueError) as exc:
+        raise SweepError(f"{name}: not a saved sweep predictor ({exc})") from None
+    lib = Library.load(io.BytesIO(lib_bytes))
+    return Predictor(lib, {k: LayoutKernel(*v) for k, v in kernels.items()})
+
+
+def load_spec(out_dir: str) -> SweepSpec:
+    path = spec_path(out_dir)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise SweepError(f"{out_dir}: no sweep.json (plan the sweep first)") from None
+    except json.JSONDecodeError as exc:
+        raise SweepError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    return SweepSpec.from_dict(data, source=path)
+
+
+def run_chunk(spec: SweepSpec, predictor: Predictor, out_dir: str, chunk: int) -> int:
+    """Evaluate one chunk into its CSV (atomically); returns its number of designs."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    rng = spec.chunk_range(chunk)
+    designs = [spec.design(i) for i in rng]
+    rows: dict[int, list[str]] = {}
+    for d in sorted(designs, key=lambda d: (d.strategy, d.stature, seat_key(d.layout), d.index)):
+        rows[d.index] = format_row(evaluate(predictor, d, spec.fps))
+    for i in rng:
+        writer.writerow(rows[i])
+    _atomic_write(chunk_path(out_dir, chunk), buf.getvalue().encode())
+    return len(rng)
+
+
+def pending_chunks(spec: SweepSpec, out_dir: str) -> list[int]:
+    """Chunks without a finished file (what a resumed sweep still has to do)."""
+    return [k for k in range(spec.chunks) if not os.path.exists(chunk_path(out_dir, k))]
+
+
+_worker: dict[str, Any] = {}
+
+
+def _init_worker(out_dir: str) -> None:
+    from ..map.motion_map import limit_blas_threads
+
+    limit_blas_threads(1)
+    _worker["spec"] = load_spec(out_dir)
+    _worker["predictor"] = load_predictor(predictor_path(out_dir))
+    _worker["out"] = out_dir
+
+
+def _work(chunk: int) -> tuple[int, int]:
+    return chunk, run_chunk(_worker["spec"], _worker["predictor"], _worker["out"], chunk)
+
+
+def run_local(
+    out_dir: str,
+    jobs: int = 1,
+    progress: Callable[[int, int, int, int], None] | None = None,
+    chunks: Sequence[int] | None = None,
+) -> int:
+    """Run the pending chunks of a planned sweep with ``jobs`` processes; returns designs done.
+
+    progress(chunks done, chunks total, designs done, designs total) after every chunk.
+    """
+    spec = load_spec(out_dir)
+    todo = [
+        k
+        for k in (chunks if chunks is not None else range(spec.chunks))
+        if not os.path.exists(chunk_path(out_dir, k))
+    ]
+    total_chunks = spec.chunks
+    done_chunks = total_chunks - len(pending_chunks(spec, out_dir))
+    done_designs = sum(
+        len(spec.chunk_range(k)) for k in range(total_chunks) if os.path.exists(chunk_path(out_dir, k))
+    )
+    if progress:
+        progress(done_chunks, total_chunks, done_designs, spec.count)
+    new = 0
+    if jobs <= 1 or len(todo) <= 1:
+        _init_worker(out_dir)
+        results: Iterator[tuple[int, int]] = map(_work, todo)
+        for _, n in results:
+            new += n
+            done_chunks += 1
+            done_designs += n
+            if progress:
+                progress(done_chunks, total_chunks, done_designs, spec.count)
+        return new
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    with ctx.Pool(jobs, initializer=_init_worker, initargs=(out_dir,)) as pool:
+        for _, n in pool.imap_unordered(_work, todo):
+            new += n
+            done_chunks += 1
+            done_designs += n
+            if progress:
+                progress(done_chunks, total_chunks, done_designs, spec.count)
+    return new
+
+
+def merge(
+    out_dir: str, metrics: Sequence[str] = ("head_clearance_m",), heatmaps: Sequence[tuple[str, str]] = ()
+) -> tuple[str, list[str]]:
+    """Concatenate the chunks into DIR/sweep.csv (streamed) and draw the heat maps.
+
+    Refuses (naming them) when chunks are missing.  Heat map over grid parameters (p, q): per
+    grid cell the minimum over the other parameters, strategies and statures (the worst case).
+    """
+    from ..plot.heatmap import HeatGrid
+
+    spec = load_spec(out_dir)
+    missing = pending_chunks(spec, out_dir)
+    if missing:
+        shown = ", ".join(str(k) for k in missing[:10]) + (" ..." if len(missing) > 10 else "")
+        raise SweepError(f"{out_dir}: {len(missing)} of {spec.chunks} chunks not done yet ({shown})")
+    grids = []
+    for p, q in heatmaps:
+        for name in (p, q):
+            if name not in spec.grid:
+                raise SweepError(
+                    f"heat map over {p} x {q}: {name!r} is not a grid parameter of this sweep "
+                    f"({', '.join(spec.grid) or 'no grid'})"
+                )
+        for metric in metrics:
+            if metric not in HEATMAP_METRICS:
+                raise SweepError(f"heat map metric {metric!r}: expected one of {', '.join(HEATMAP_METRICS)}")
+            grids.append(HeatGrid(metric, p, q, spec.grid[p], spec.grid[q]))
+    out = os.path.join(out_dir, "sweep.csv")
+    tmp = out + f".{uuid.uuid4().hex[:8]}.tmp"
+    rows = 0
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            writer = csv.writer(fh, lineterminator="\n")
+            writer.writerow(COLUMNS)
+            for k in range(spec.chunks):
+                with open(chunk_path(out_dir, k), encoding="utf-8", newline="") as chunk:
+                    for rec in csv.reader(chunk):
+                        if len(rec) != len(COLUMNS):
+                            raise SweepError(
+                                f"{chunk_path(out_dir, k)}: a row with {len(rec)} fields, "
+                                f"expected {len(COLUMNS)}"
+                            )
+                        rows += 1
+                        writer.writerow(rec)
+                        if grids:
+                            values = dict(zip(COLUMNS, rec))
+                            for g in grids:
+                                g.add(float(values[g.p]), float(values[g.q]), float(values[g.metric]))
+        if rows != spec.count:
+            raise SweepError(f"{out_dir}: the chunks hold {rows} designs, the sweep has {spec.count}")
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    pngs = []
+    for g in grids:
+        path = os.path.join(out_dir, f"heatmap_{g.metric}_{g.p}_{g.q}.png")
+        g.write_png(path, margin=spec.margin)
+        pngs.append(path)
+    return out, pngs
+
+
+# --------------------------------------------------------------------------------------------
+# the per-design review (issue 11's report; the clip is the `render` command's, a Blender task)
+# --------------------------------------------------------------------------------------------
+
+REVIEW_FPS = 30.0
+
+
+def review_dir(out_dir: str, index: int) -> str:
+    return os.path.join(out_dir, "review", f"design_{index:05d}")
+
+
+def review_paths(out_dir: str, index: int) -> dict[str, str]:
+    """Where a design's review goes: its motion (BVH + sidecar), report folder and clip."""
+    folder = review_dir(out_dir, index)
+    return {"bvh": os.path.join(folder, "design.bvh"), "report": os.path.join(folder, "report"),
+            "clip": os.path.join(folder, "clip.mp4")}
+
+
+def render_args(out_dir: str, index: int) -> list[str]:
+    """The `render` command line (after the program) that makes the design's review clip."""
+    paths = review_paths(out_dir, index)
+    return ["render", paths["bvh"], "--out", paths["clip"], "--quiet"]
+
+
+def review(spec: SweepSpec, predictor: Predictor, out_dir: str, index: int,
+           fps: float = REVIEW_FPS) -> dict[str, str]:
+    """Predict design ``index`` at ``fps`` and write its BVH (with sidecar) and its report.
+
+    The report (core.review.report: clearance and angle tables and plots, summary, index.html) links the
+    clip at ``review_paths()["clip"]``, which the `render` command (a Blender task) makes from the
+    BVH.  Returns the paths.
+    """
+    from ..io.bvh_export import write_bvh
+    from .clip import ReviewMotion
+    from .report import write_report
+
+    if not 0 <= index < spec.count:
+        raise SweepError(f"design {index}: the sweep has designs 0..{spec.count - 1}")
+    design = spec.design(index)
+    pred = predict_design(predictor, design, fps)
+    paths = review_paths(out_dir, index)
+    os.makedirs(review_dir(out_dir, index), exist_ok=True)
+    what = f"design {index}: {design.strategy}, {design.stature:.2f} m"
+    side = {"synthetic": True, "generator": "ingress_addon sweep prediction",
+            "layout": design.layout.to_dict(),
+            "strategy": design.strategy, "subject": {"id": pred.target.name, "stature": pred.stature},
+            "fps": pred.fps, "frames": pred.frames, "events": dict(pred.event_frames),
+            "design": index, "uncertainty_m": pred.uncertainty_m, "outside": pred.summary_outside(),
+            "warnings": list(pred.warnings)}
+    write_bvh(paths["bvh"], pred.positions, pred.fps, pred.target, side)
+    motion = ReviewMotion(positions=pred.positions, joints=tuple(JOINTS), fps=pred.fps, stature=pred.stature,
+                          layout=design.layout, events=dict(pred.event_frames), what=what,
+                          name=f"design_{index:05d}", label=design.strategy)
+    unc = 1000 * (pred.uncertainty_m or 0.0)
+    where = f"; outside the captured range: {pred.summary_outside()}" if pred.extrapolating else ""
+    notes = [f"Predicted for a layout nobody captured (uncertainty {unc:.0f} mm{where})."]
+    if not os.path.exists(paths["clip"]):
+        notes.append("The review clip is made by: python -m ingress_addon "
+                     + " ".join(render_args(out_dir, index)) + " (needs Blender).")
+    write_report(paths["report"], [motion], margin=spec.margin, title=f"Sweep {what}",
+                 clips={motion.name: paths["clip"]}, notes=notes)
+    return paths

@@ -1,0 +1,624 @@
+"""Synthesis: a constrained ingress motion for a map point (METHOD.md section 6), numpy/scipy only.
+
+Flow for blend weights s over the training motions ("exemplars") and a target person (a
+core.body.manikin.Manikin) in a layout::
+
+    synth = Synthesizer(exemplars, target, layout)      # prepared once per target and layout
+    result = synth.synthesize(weights)                   # the fast part (benchmarks/results/synthesis.md)
+    result = synthesize_at(model, point, target)         # weights from the motion map at a point
+
+Steps (each exemplar is first *retargeted* to the target: pelvis height mapped affinely from the
+exemplar's standing / seated hip heights to the target's, pelvis moved with the seat when seat
+positions differ, mirrored when the door is on the other side, then every link re-chained to the
+target's length and rigid pelvis / chest shapes; see constraints.py):
+
+1. Keyframe times t(r, k) = sum_i s_i t_ik of the normalised event times, duration blended too.
+2. Order rule: only exemplars whose events come in the order of t(r, k) take part, their weights
+   renormalised; when none qualifies (or their weights sum to nothing), the exemplars with the
+   fewest pairwise order inversions take part and the result says so in ``warnings``.  The times
+   are then blended again from the taking part, kept in order, and rounded to frames.
+3. Every taking-part exemplar is time-normalised segment by segment (its events onto the
+   synthesised keyframe frames, piecewise linearly) and the normalised motions are blended with
+   the weights: joint positions and the contact flags (feet on their support, pelvis seated).
+4. Keyframe poses (the blend at the keyframe frames, plus the first and last frame) are
+   projected: contacts held first, link lengths, body volumes out of the mock-up.
+5. Between keyframes the blend is deformed to meet the projected keyframe poses at both ends,
+   with its start velocity continuing the previous segment (a cubic Hermite displacement per
+   segment).  Deforming each exemplar's segment and then blending gives the same result because
+   the deformation is linear in the segment and the weights sum to 1; doing it once on the blend
+   keeps the blend and deformation cheap (the collision passes of step 6 dominate).
+6. The whole motion is projected again (contacts per frame, lengths, collisions).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..body.anthropometry import RATIOS
+from ..body.manikin import Manikin, ManikinError, link_lengths_of
+from ..body.skeleton import EVENTS, JOINTS, Motion
+from ..car import layout as core_layout
+from ..car.layout import Layout
+from ..car.mockup import build_parts
+from .constraints import MARGIN, Contacts, Projector
+
+CONTACT_TOL = 0.003
+"""A sole point (ball or ankle) within this of its standing height above the support is on it."""
+SEAT_TOL = 0.01
+"""The mid-hip within this of its seated height above the cushion, over the cushion, is seated."""
+MIN_DURATION = 0.5
+FAR_CERTAINTY = 0.5
+"""Below this certainty (1 - variance / prior variance) the point is far from the data."""
+MODEL_EXEMPLARS_KEY = "exemplars"
+EXEMPLAR_VERSION = 1
+
+_I = {j: i for i, j in enumerate(JOINTS)}
+_NPOS = len(JOINTS) * 3
+_FLAGS = ("toe_l", "flat_l", "toe_r", "flat_r", "seated", "lift_l", "lift_r")
+_MIRROR = [_I[j.replace("_l", "_R").replace("_r", "_l").replace("_R", "_r")] if j[-2:] in ("_l", "_r")
+           else _I[j] for j in JOINTS]
+
+
+class SynthesisError(ValueError):
+    """Synthesis cannot run (no exemplars, broken model file, bad weights); the message says why."""
+
+
+# --------------------------------------------------------------------------------------------
+# exemplars and results
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class Exemplar:
+    """One training motion as synthesis uses it: canonical joint positions and its 8 event frames."""
+
+    motion_id: str
+    label: str
+    subject: str
+    positions: np.ndarray
+    """(F, len(JOINTS), 3) metres, Z up, the add-on frame, skeleton.JOINTS order."""
+    fps: float
+    events: dict[str, int]
+    layout: Layout
+    stature: float | None = None
+    """Standing height (m); estimated from the legs when None."""
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.positions, dtype=float)
+        name = self.motion_id or "exemplar"
+        if p.ndim != 3 or p.shape[1:] != (len(JOINTS), 3):
+            raise SynthesisError(f"{name}: positions must be (frames, {len(JOINTS)}, 3), got {p.shape}")
+        if p.shape[0] < 3:
+            raise SynthesisError(f"{name}: a motion needs at least 3 frames, got {p.shape[0]}")
+        if not np.all(np.isfinite(p)):
+            raise SynthesisError(f"{name}: positions contain NaN or infinite values")
+        if not (isinstance(self.fps, (int, float)) and math.isfinite(self.fps) and self.fps > 0):
+            raise SynthesisError(f"{name}: frame rate must be a positive number, got {self.fps!r}")
+        missing = [e for e in EVENTS if self.events.get(e) is None]
+        if missing:
+            raise SynthesisError(f"{name}: missing event(s) {', '.join(missing)}")
+        ev = {e: int(round(float(self.events[e]))) for e in EVENTS}
+        bad = [e for e, f in ev.items() if not 0 <= f < p.shape[0]]
+        if bad:
+            raise SynthesisError(f"{name}: event(s) {', '.join(bad)} outside the motion's "
+                                 f"{p.shape[0]} frames")
+        self.positions = p
+        self.events = ev
+        self.fps = float(self.fps)
+        if self.stature is None:
+            self.stature = Manikin.from_rest(p[0], name).stature
+
+    @property
+    def frames(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def link_lengths(self) -> np.ndarray:
+        """(links,) median link lengths over the motion."""
+        return link_lengths_of(self.positions)
+
+    def manikin(self) -> Manikin:
+        """The exemplar's own person as a target (same rig): lengths and rigid shapes of frame 0."""
+        return Manikin.from_rest(self.positions[0], f"{self.motion_id} subject", self.stature)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able record; positions as little-endian float32, base64 (0.5 um at 5 m)."""
+        data = np.ascontiguousarray(self.positions, dtype="<f4").tobytes()
+        return {"id": self.motion_id, "label": self.label, "subject": self.subject, "fps": self.fps,
+                "events": dict(self.events), "layout": self.layout.to_dict(), "stature": self.stature,
+                "frames": self.frames, "joints": list(JOINTS),
+                "positions_f32": base64.b64encode(data).decode("ascii")}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], source: str = "model") -> Exemplar:
+        try:
+            if list(d["joints"]) != list(JOINTS):
+                raise SynthesisError(f"{source}: exemplar {d.get('id')!r} has other joints than this add-on")
+            raw = base64.b64decode(d["positions_f32"].encode("ascii"), validate=True)
+            pos = np.frombuffer(raw, dtype="<f4").astype(float).reshape(int(d["frames"]), len(JOINTS), 3)
+            lay = core_layout.from_dict(dict(d["layout"]), source=f"{source}: exemplar {d.get('id')!r}")
+            return cls(str(d["id"]), str(d.get("label", "")), str(d.get("subject", "")), pos,
+                       float(d["fps"]), {str(k): int(v) for k, v in dict(d["events"]).items()}, lay,
+                       float(d["stature"]) if d.get("stature") is not None else None)
+        except SynthesisError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise SynthesisError(f"{source}: a broken exemplar record "
+                                 f"({type(exc).__name__}: {exc})") from None
+
+
+def exemplar_from_motion(motion: Motion, events: dict[str, Any], layout: Layout, *, motion_id: str = "",
+                         label: str = "", subject: str = "", stature: float | None = None) -> Exemplar:
+    """An Exemplar from a core Motion (any joint order; every canonical joint must be present)."""
+    name = motion_id or motion.name
+    missing = [j for j in JOINTS if j not in motion.joints]
+    if missing:
+        raise SynthesisError(f"{name}: synthesis needs every canonical joint; missing {', '.join(missing)}")
+    pos = motion.positions[:, [motion.joints.index(j) for j in JOINTS]]
+    return Exemplar(name, label, subject, pos, motion.fps, dict(events), layout, stature)
+
+
+@dataclass
+class SynthesisResult:
+    """A synthesised motion, its event frames (0-based), the weights used and what to tell the user."""
+
+    motion: Motion
+    event_frames: dict[str, int]
+    weights: np.ndarray
+    """(N,) weights after the order rule (0 for exemplars that did not take part)."""
+    taking_part: list[str]
+    warnings: list[str] = field(default_factory=list)
+    variance: float | None = None
+    """The map's predictive variance at the point (synthesize_at), None for given weights."""
+    contacts: Contacts | None = None
+
+
+# --------------------------------------------------------------------------------------------
+# preparation (once per target and layout)
+# --------------------------------------------------------------------------------------------
+
+
+def _seat_box(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    part = next(p for p in build_parts(layout) if p.name == "seat_cushion")
+    return part.lower, part.upper
+
+
+def contact_flags(ex: Exemplar, projector: Projector | None = None) -> np.ndarray:
+    """(F, 7) contact channels of an exemplar in its own car: 0/1 flags ball / heel (flat) of each
+    foot on its support and pelvis seated, then the height (m) of each held ball above its contact
+    height (0 to CONTACT_TOL; a foot touching down or lifting off is held where it is, not snapped)."""
+    own = ex.manikin()
+    same = projector is not None and projector.env.layout == ex.layout
+    proj = projector if same else Projector(own, ex.layout)
+    p = ex.positions
+    out = np.zeros((ex.frames, len(_FLAGS)))
+    for k, s in enumerate(("l", "r")):
+        toe, ank = p[:, _I[f"toe_{s}"]], p[:, _I[f"ankle_{s}"]]
+        on = toe[:, 2] - proj.env.support(toe) - own.toe_height < CONTACT_TOL
+        flat = on & (ank[:, 2] - proj.env.support(ank) - own.ankle_height < CONTACT_TOL)
+        out[:, 2 * k] = on
+        out[:, 2 * k + 1] = flat
+        out[:, 5 + k] = np.where(on, np.clip(toe[:, 2] - proj.env.support(toe) - own.toe_height, 0.0,
+                                             CONTACT_TOL), 0.0)
+    lo, hi = _seat_box(ex.layout)
+    pel = p[:, _I["pelvis"]]
+    over = (pel[:, 0] >= lo[0]) & (pel[:, 0] <= hi[0]) & (pel[:, 1] >= lo[1]) & (pel[:, 1] <= hi[1])
+    out[:, 4] = over & (np.abs(pel[:, 2] - hi[2] - own.seated_hip_height) < SEAT_TOL)
+    return out
+
+
+def retarget(ex: Exemplar, target: Manikin, layout: Layout, projector: Projector) -> np.ndarray:
+    """(F, joints, 3) the exemplar on the target in the target's layout (module docstring)."""
+    p = ex.positions.copy()
+    if ex.layout.forward != layout.forward:
+        p = p[:, _MIRROR]
+        p[..., 0] *= -1.0
+    src = ex.manikin()
+    src_seat = ex.layout.seat_height + src.seated_hip_height
+    tgt_seat = layout.seat_height + target.seated_hip_height
+    src_stand, tgt_stand = src.standing_hip_height, target.standing_hip_height
+    pel = p[:, _I["pelvis"]].copy()
+    if abs(src_stand - src_seat) > 1e-6:
+        w = (pel[:, 2] - src_seat) / (src_stand - src_seat)
+        new_z = tgt_seat + w * (tgt_stand - tgt_seat)
+    else:
+        w = np.ones(len(pel))
+        new_z = pel[:, 2]
+    sign = -1.0 if ex.layout.forward != layout.forward else 1.0
+    seat_shift = np.array(layout.seat_centre[:2]) - np.array((sign * ex.layout.seat_centre[0],
+                                                              ex.layout.seat_centre[1]))
+    shift = np.zeros_like(pel)
+    shift[:, :2] = (1.0 - np.clip(w, 0.0, 1.0))[:, None] * seat_shift
+    shift[:, 2] = new_z - pel[:, 2]
+    p += shift[:, None, :]  # the whole body moves with the pelvis; the lengths pass re-chains it
+    return projector.lengths_pass(p, None)
+
+
+PRUNE = 0.002
+"""Weights below this fraction of the total |weight| are dropped (the rest renormalised): the
+GPLVM's smoothing weights are dense, but most exemplars contribute nothing visible."""
+
+
+def prune(s: np.ndarray) -> np.ndarray:
+    """Weights with the negligible ones set to 0, renormalised to sum 1."""
+    keep = np.abs(s) >= PRUNE * np.abs(s).sum()
+    if not keep.any() or abs(float(s[keep].sum())) < 1e-9:
+        return s
+    out = np.where(keep, s, 0.0)
+    return out / out.sum()
+
+
+HOLD_RAMP = 0.15
+"""Seconds over which a foot eases into (and out of) its held place: a blend of feet landing at
+slightly different times reaches the floor smoothly instead of being snapped onto it in one frame."""
+
+
+def _ease_into_holds(b: np.ndarray, held: np.ndarray, joints: list[int], targets: np.ndarray,
+                     ramp: int) -> None:
+    """Before and after each held run, move the joints (in place) by the run's end correction,
+    fading linearly to nothing over ramp frames."""
+    idx = np.flatnonzero(held)
+    if idx.size == 0 or ramp < 1:
+        return
+    corr = np.zeros((b.shape[0], len(joints), 3))
+    corr[held] = targets - b[held][:, joints]
+    out = np.zeros_like(corr)
+    for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
+        for edge, step in ((run[0], -1), (run[-1], 1)):
+            for d in range(1, ramp + 1):
+                f = edge + step * d
+                if f < 0 or f >= b.shape[0] or held[f]:
+                    break
+                out[f] += corr[edge] * (1.0 - d / (ramp + 1))
+    b[:, joints] += out
+
+
+SLIDE_RADIUS = 0.004
+"""A held ball of the foot stays within this of its mean place over the held run (so it slides at
+most twice this, inside the 10 mm bound; a blend of planted feet that drift apart would slide)."""
+
+
+def _hold_runs(points: np.ndarray, held: np.ndarray) -> np.ndarray:
+    """(F, 3) copy of points whose horizontal place, over each run of held frames, is kept within
+    SLIDE_RADIUS of the run's mean place."""
+    out = points.copy()
+    idx = np.flatnonzero(held)
+    if idx.size == 0:
+        return out
+    for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
+        xy = points[run, :2]
+        mean = xy.mean(axis=0)
+        d = xy - mean
+        n = np.linalg.norm(d, axis=1, keepdims=True)
+        out[run, :2] = mean + d * np.minimum(1.0, SLIDE_RADIUS / np.maximum(n, 1e-12))
+    return out
+
+
+class Synthesizer:
+    """Exemplars prepared for one target and layout; ``synthesize(weights)`` is the fast part."""
+
+    def __init__(self, exemplars: list[Exemplar], target: Manikin, layout: Layout,
+                 fps: float | None = None, collide: bool = True) -> None:
+        if not exemplars:
+            raise SynthesisError("no exemplar motions to synthesise from")
+        if not isinstance(target, Manikin):
+            raise ManikinError(f"the target must be a Manikin, got {type(target).__name__}")
+        self.exemplars = list(exemplars)
+        self.target = target
+        self.layout = core_layout.validate(layout)
+        self.fps = float(fps) if fps else float(np.median([e.fps for e in exemplars]))
+        self.projector = Projector(target, self.layout)
+        self.ramp = int(round(HOLD_RAMP * self.fps))
+        self.collide = collide
+        """False: lengths and contacts only (what a training motion must reproduce exactly)."""
+        n = len(exemplars)
+        fmax = max(e.frames for e in exemplars)
+        data = np.empty((n, fmax, _NPOS + len(_FLAGS)))
+        vel = np.empty((n, len(EVENTS), _NPOS))
+        for i, ex in enumerate(exemplars):
+            pos = retarget(ex, target, self.layout, self.projector).reshape(ex.frames, _NPOS)
+            block = np.concatenate([pos, contact_flags(ex)], axis=1)
+            data[i, :ex.frames] = block
+            data[i, ex.frames:] = block[-1]
+            ev = np.array([ex.events[k] for k in EVENTS])
+            lo, hi = np.maximum(ev - 1, 0), np.minimum(ev + 1, ex.frames - 1)
+            vel[i] = (pos[hi] - pos[lo]) / np.maximum(hi - lo, 1)[:, None]
+        self.data = data
+        """(N, fmax, joints * 3 + flags) retargeted exemplars, padded with their last frame."""
+        self.event_velocity = vel
+        """(N, 8, joints * 3) per-frame velocity of each retargeted exemplar at its events."""
+        self.fmax = fmax
+        self.last = np.array([e.frames - 1 for e in exemplars], dtype=float)
+        self.event_frames = np.array([[e.events[k] for k in EVENTS] for e in exemplars], dtype=float)
+        self.times = self.event_frames / self.last[:, None]
+        self.durations = np.array([(e.frames - 1) / e.fps for e in exemplars])
+        self.ids = [e.motion_id for e in exemplars]
+        self.seat_floor = self.layout.seat_height + RATIOS["r_pelvis"] * target.stature + MARGIN
+        """A held seated pelvis is never lower than its buttocks volume resting on the cushion."""
+
+    # ------------------------------------------------------------------ order rule
+    def order_weights(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """(weights after the order rule, event order, warnings)."""
+        warnings: list[str] = []
+        t = s @ self.times
+        order = np.argsort(t, kind="stable")
+        ts = self.times[:, order]
+        inv = np.sum(np.triu(ts[:, :, None] > ts[:, None, :] + 1e-12, 1), axis=(1, 2))
+        q = inv == 0
+        total = float(s[q].sum())
+        if q.any() and total > 1e-6:
+            s2 = np.where(q, s, 0.0) / total
+            if not q.all():
+                pass
+        else:
+            best = int(inv.min())
+            q = inv == best
+            pos = np.where(q, np.maximum(s, 0.0), 0.0)
+            s2 = pos / pos.sum() if pos.sum() > 1e-12 else q / q.sum()
+            names = [EVENTS[k] for k in order]
+            warnings.append(f"no training motion has the synthesised event order ({' < '.join(names)}); "
+                            f"used the {int(q.sum())} motion(s) closest to it ({best} event pair(s) "
+                            "swapped), positive weights only")
+            t2 = s2 @ self.times
+            order = np.argsort(t2, kind="stable")
+        return s2, order, warnings
+
+    # ------------------------------------------------------------------ synthesis
+    def synthesize(self, weights: Any, name: str = "synthesis") -> SynthesisResult:
+        s = np.asarray(weights, dtype=float).ravel()
+        if s.shape != (len(self.exemplars),):
+            raise SynthesisError(f"need {len(self.exemplars)} weights (one per exemplar), got {s.size}")
+        if not np.all(np.isfinite(s)):
+            raise SynthesisError("weights contain NaN or infinite values")
+        if abs(float(s.sum())) < 1e-9:
+            raise SynthesisError("weights sum to zero")
+        s = s / s.sum()
+        s2, order, warnings = self.order_weights(s)
+        s2 = prune(s2)
+        part = np.flatnonzero(s2 != 0.0)
+        w = s2[part]
+        t = np.maximum.accumulate((w @ self.times[part])[order])
+        duration = max(float(w @ self.durations[part]), MIN_DURATION)
+        n = int(round(duration * self.fps)) + 1
+        kf = np.clip(np.rint(t * (n - 1)), 1, n - 2).astype(int)
+        kf = np.maximum.accumulate(kf)
+        knots = np.concatenate([[0], kf, [n - 1]]).astype(float)
+
+        # 3. time-normalised blend: each exemplar's events onto the keyframes, piecewise linearly
+        ex_knots = np.concatenate([np.zeros((part.size, 1)), self.event_frames[part][:, order],
+                                   self.last[part, None]], axis=1)
+        frames = np.arange(n, dtype=float)
+        seg = np.clip(np.searchsorted(knots, frames, side="right") - 1, 0, len(knots) - 2)
+        span = np.maximum(knots[seg + 1] - knots[seg], 1.0)
+        frac = (frames - knots[seg]) / span
+        u = ex_knots[:, seg] + frac * (ex_knots[:, seg + 1] - ex_knots[:, seg])
+        f0 = np.minimum(np.floor(u), self.last[part, None] - 1).astype(int)
+        fr = u - f0
+        rows = part[:, None]
+        blend = (np.einsum("pn,pnd->nd", w[:, None] * (1.0 - fr), self.data[rows, f0])
+                 + np.einsum("pn,pnd->nd", w[:, None] * fr, self.data[rows, f0 + 1]))
+        b = blend[:, :_NPOS].reshape(n, len(JOINTS), 3)
+        contacts = self._contacts(b, blend[:, _NPOS:])
+
+        # 4. keyframe poses
+        keys, first = np.unique(knots.astype(int), return_index=True)
+        h = self.projector.project(b[keys], contacts.take(keys), self.collide)
+        # 5. deform the blend between keyframes, cancelling the velocity jumps of the time warp
+        jump = self._warp_jumps(part, w, order, knots, ex_knots)[first]
+        p = b + self._displacement(keys, h - b[keys], jump, n)
+        # 6. project every frame
+        p, contacts = self.projector.project_contacts(p, contacts, self.collide)
+        ev = {EVENTS[k]: int(f) for k, f in zip(order, kf)}
+        taking = [self.ids[i] for i in part]
+        motion = Motion(p, self.fps, JOINTS, name, meta={"events": dict(ev), "taking_part": taking})
+        return SynthesisResult(motion, ev, s2, taking, warnings, None, contacts)
+
+    def _warp_jumps(self, part: np.ndarray, w: np.ndarray, order: np.ndarray, knots: np.ndarray,
+                    ex_knots: np.ndarray) -> np.ndarray:
+        """(knots, joints, 3) left minus right per-frame velocity of the blend at each knot caused by
+        the piecewise-linear time warp (an exemplar's velocity scales with its segment's stretch)."""
+        out = np.zeros((len(knots), len(JOINTS), 3))
+        syn = np.maximum(np.diff(knots), 1.0)
+        rate = np.diff(ex_knots, axis=1) / syn  # (P, segments): exemplar frames per output frame
+        change = rate[:, :-1] - rate[:, 1:]  # (P, 8) at the interior knots (the events, in order)
+        vel = self.event_velocity[part][:, order]  # (P, 8, joints * 3)
+        out[1:-1] = np.einsum("p,pk,pkd->kd", w, change, vel).reshape(-1, len(JOINTS), 3)
+        return out
+    def _contacts(self, b: np.ndarray, flags: np.ndarray) -> Contacts:
+        n = b.shape[0]
+        c = Contacts.free(n)
+        env, tg = self.projector.env, self.target
+        for k, s in enumerate(("l", "r")):
+            held = flags[:, 2 * k] > 0.5
+            if not held.any():
+                continue
+            toe = _hold_runs(b[:, _I[f"toe_{s}"]], held)[held]
+            toe[:, 2] = env.support(toe) + tg.toe_height + np.clip(flags[held, 5 + k], 0.0, CONTACT_TOL)
+            ank = b[held, _I[f"ankle_{s}"]]
+            lf = tg.length(f"toe_{s}")
+            d = ank - toe
+            free_a = toe + lf * d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
+            # the ankle keeps the blend's direction from the ball (a rising heel pivots about it)
+            # unless that would put the heel under the support: then it is on it
+            floor_z = toe[:, 2] - tg.toe_height - flags[held, 5 + k] + tg.ankle_height
+            low = free_a[:, 2] < floor_z
+            dz = np.clip(floor_z - toe[:, 2], -lf, lf)
+            horiz = np.sqrt(np.maximum(lf * lf - dz * dz, 0.0))
+            dxy = d.copy()
+            dxy[:, 2] = 0.0
+            dxy = dxy / np.maximum(np.linalg.norm(dxy, axis=1), 1e-12)[:, None]
+            flat_a = toe + horiz[:, None] * dxy
+            flat_a[:, 2] = toe[:, 2] + dz
+            c.toe[held, k] = toe
+            c.ankle[held, k] = np.where(low[:, None], flat_a, free_a)
+            _ease_into_holds(b, held, [_I[f"toe_{s}"], _I[f"ankle_{s}"]],
+                             np.stack([c.toe[held, k], c.ankle[held, k]], axis=1), self.ramp)
+        seated = flags[:, 4] > 0.5
+        c.pelvis_z[seated] = np.maximum(b[seated, _I["pelvis"], 2], self.seat_floor)
+        return c
+
+    @staticmethod
+    def _displacement(keys: np.ndarray, d: np.ndarray, jump: np.ndarray, n: int) -> np.ndarray:
+        """(n, joints, 3) cubic Hermite displacement: d at the keyframes; at each keyframe its
+        one-sided slopes differ by the blend's velocity jump there, so the motion's velocity
+        continues across it (and no keyframe change, no warp jump: no displacement at all)."""
+        if len(keys) < 2:
+            return np.broadcast_to(d[:1], (n,) + d.shape[1:]).copy()
+        length = np.diff(keys).astype(float)
+        slope = np.diff(d, axis=0) / length[:, None, None]  # per-frame chord slopes (segments)
+        centre = np.empty_like(d)
+        centre[0], centre[-1] = slope[0], slope[-1]
+        centre[1:-1] = 0.5 * (slope[:-1] + slope[1:])
+        g_left = centre - 0.5 * jump
+        g_right = centre + 0.5 * jump
+        frames = np.arange(n)
+        seg = np.clip(np.searchsorted(keys, frames, side="right") - 1, 0, len(keys) - 2)
+        span = length[seg]
+        t = (frames - keys[seg]) / span
+        t2, t3 = t * t, t * t * t
+        h00 = (2 * t3 - 3 * t2 + 1)[:, None, None]
+        h10 = ((t3 - 2 * t2 + t) * span)[:, None, None]
+        h01 = (-2 * t3 + 3 * t2)[:, None, None]
+        h11 = ((t3 - t2) * span)[:, None, None]
+        return h00 * d[seg] + h10 * g_right[seg] + h01 * d[seg + 1] + h11 * g_left[seg + 1]
+
+
+# --------------------------------------------------------------------------------------------
+# the public functions
+# --------------------------------------------------------------------------------------------
+
+_CACHE: dict[tuple, Synthesizer] = {}
+_CACHE_SIZE = 4
+
+
+def as_target(target: Manikin | float | None) -> Manikin:
+    """A Manikin from a Manikin, a stature in metres, or None (50th-percentile man)."""
+    if isinstance(target, Manikin):
+        return target
+    if target is None:
+        return Manikin.from_stature(None, "male", 50.0)
+    if isinstance(target, (int, float)) and not isinstance(target, bool):
+        return Manikin.from_stature(float(target))
+    raise ManikinError(f"target must be a Manikin or a stature in metres, got {type(target).__name__}")
+
+
+def synthesizer(exemplars: list[Exemplar], target: Manikin, layout: Layout,
+                fps: float | None = None) -> Synthesizer:
+    """A prepared Synthesizer, cached for the last few (exemplar list, target, layout, fps)."""
+    key = (tuple(id(e) for e in exemplars), target.key(), layout, fps)
+    synth = _CACHE.get(key)
+    if synth is None or any(a is not b for a, b in zip(synth.exemplars, exemplars)):
+        synth = Synthesizer(exemplars, target, layout, fps)
+        while len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = synth
+    return synth
+
+
+def synthesize_weighted(exemplars: list[Exemplar], weights: Any, target: Manikin | float | None,
+                        layout: Layout, *, fps: float | None = None,
+                        name: str = "synthesis") -> SynthesisResult:
+    """Synthesise for any blend weights over the exemplars (e.g. from a layout-space predictor)."""
+    return synthesizer(exemplars, as_target(target), layout, fps).synthesize(weights, name)
+
+
+@dataclass(eq=False)
+class SynthesisModel:
+    """What synthesis needs from a trained map: the map and its exemplars (in the map's row order)."""
+
+    map: Any
+    """core.map.motion_map.MotionMap"""
+    exemplars: list[Exemplar]
+
+    def __post_init__(self) -> None:
+        ids = [e.motion_id for e in self.exemplars]
+        if ids != list(self.map.ids):
+            missing = [i for i in self.map.ids if i not in ids]
+            raise SynthesisError("the exemplars do not match the map's motions"
+                                 + (f" (missing {', '.join(missing[:5])})" if missing else " (order)"))
+
+    def default_layout(self) -> Layout:
+        """The layout most exemplars were captured in."""
+        counts = Counter(json.dumps(e.layout.to_dict(), sort_keys=True) for e in self.exemplars)
+        return core_layout.from_dict(json.loads(counts.most_common(1)[0][0]))
+
+    def to_dict(self) -> dict[str, Any]:
+        data = self.map.to_dict()
+        data[MODEL_EXEMPLARS_KEY] = {"version": EXEMPLAR_VERSION,
+                                     "motions": [e.to_dict() for e in self.exemplars]}
+        return data
+
+
+def synthesize_at(model: SynthesisModel, point: Any, target: Manikin | float | None,
+                  layout: Layout | None = None, *, name: str | None = None) -> SynthesisResult:
+    """Synthesise at a 2-D map point with the map's blend weights; warns far from the data."""
+    pt = np.asarray(point, dtype=float).reshape(-1)
+    if pt.shape != (2,) or not np.all(np.isfinite(pt)):
+        raise SynthesisError(f"a map point is two finite numbers, got {point!r}")
+    mmap = model.map
+    weights = mmap.weights(pt)
+    variance = float(mmap.variance(pt.reshape(1, 2))[0])
+    lay = layout if layout is not None else model.default_layout()
+    label = name or point_name(pt)
+    result = synthesize_weighted(model.exemplars, weights, target, lay, name=label)
+    result.variance = variance
+    certainty = max(0.0, 1.0 - variance / mmap.prior_variance)
+    if certainty < FAR_CERTAINTY:
+        result.warnings.append(f"the point ({pt[0]:.3f}, {pt[1]:.3f}) is far from the data (predictive "
+                               f"variance {variance:.3f} of {mmap.prior_variance:.3f} far away): the motion "
+                               "is a guess")
+    return result
+
+
+def point_name(point: Any) -> str:
+    p = np.asarray(point, dtype=float).reshape(-1)
+    return f"Synth ({p[0]:+.2f}, {p[1]:+.2f})"
+
+
+# --------------------------------------------------------------------------------------------
+# model files
+# --------------------------------------------------------------------------------------------
+
+
+def model_from_dict(data: Any, source: str = "model") -> SynthesisModel:
+    """A SynthesisModel from a trained-map record that embeds exemplars (``train --out``)."""
+    from ..map.motion_map import MotionMap
+
+    if not isinstance(data, dict):
+        raise SynthesisError(f"{source}: not a motion map model (a JSON {type(data).__name__})")
+    try:
+        mmap = MotionMap.from_dict(data)
+    except ValueError as exc:
+        raise SynthesisError(f"{source}: {exc}") from None
+    ex = data.get(MODEL_EXEMPLARS_KEY)
+    if not isinstance(ex, dict) or not isinstance(ex.get("motions"), list):
+        raise SynthesisError(f"{source}: the map carries no motions to synthesise from (train it again with "
+                             "`train ... --out`, which embeds them)")
+    if int(ex.get("version", 0)) > EXEMPLAR_VERSION:
+        raise SynthesisError(f"{source}: exemplar records version {ex.get('version')} are newer than "
+                             "this add-on understands")
+    exemplars = [Exemplar.from_dict(d, source) for d in ex["motions"]]
+    return SynthesisModel(mmap, exemplars)
+
+
+def load_model(path: str | os.PathLike) -> SynthesisModel:
+    """Read a model file written by ``train --out``; SynthesisError names the file and the problem."""
+    name = os.path.basename(os.fspath(path))
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise SynthesisError(f"{name}: no such model file") from None
+    except UnicodeDecodeError:
+        raise SynthesisError(f"{name}: not a model file (not text)") from None
+    except json.JSONDecodeError as exc:
+        raise SynthesisError(f"{name}: not a model file (not JSON: {exc.msg}, line {exc.lineno})") from None
+    return model_from_dict(data, name)
