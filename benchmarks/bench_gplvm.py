@@ -364,7 +364,7 @@ def main() -> None:
     out()
 
     # ------------------------------------------------------------------ weights
-    out("## Blend weights (METHOD.md section 6)")
+    out("## Blend weights (docs/method.md §6)")
     out()
     out("Relative error of a training row rebuilt at its own latent point, and weights at the")
     out("midpoints between each point and its nearest neighbour.")

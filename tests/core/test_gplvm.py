@@ -1,4 +1,4 @@
-"""Tests of ingress_addon.core.map.gplvm (the GPLVM map, METHOD.md sections 5-6).
+"""Tests of ingress_addon.core.map.gplvm (the GPLVM map, docs/method.md §5-6).
 
 Known answers use the oil-flow data in ``tests/data/oilflow`` (PROVENANCE.md there). The full GPLVM
 on the 1000-point set takes minutes, not seconds, so it is not here: benchmarks/bench_gplvm.py runs

@@ -1,4 +1,4 @@
-"""Motion plans for the two ingress strategies of the paper (METHOD.md section 2).
+"""Motion plans for the two ingress strategies of the paper (docs/method.md §2).
 
 A plan is a set of keyed tracks (time in s -> value) in the *canonical* frame: the door on the
 car's left (car forward = -X), as in all four paper presets; generate.py mirrors the result for a

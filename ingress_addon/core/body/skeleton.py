@@ -51,7 +51,7 @@ EVENTS: tuple[str, ...] = (
     "foot1_off", "ankle1_cross", "foot1_land", "hip1_cross",
     "hip2_cross", "foot2_off", "ankle2_cross", "foot2_land",
 )
-"""The 8 keyframe events of METHOD.md section 3, in the paper's numbering (1..8).
+"""The 8 keyframe events of docs/method.md §3, in the paper's numbering (1..8).
 
 foot1 is the foot that leaves the ground first, hip1 the hip joint that crosses the door plane
 first.  The identity of an event is fixed; its time may come in another order in some motions.

@@ -1,6 +1,6 @@
 """The car mock-up layout: a small record of the door opening and the seat.
 
-Frame (shared by the whole add-on, METHOD.md section 7): metres, right-handed, Z up, ground at z = 0.
+Frame (shared by the whole add-on, docs/method.md §7): metres, right-handed, Z up, ground at z = 0.
 The *door plane* is the vertical plane y = 0 through the outer edge of the sill; the person starts
 outside (y < 0) and sits down inside (y > 0).  The door opening is centred on x = 0.  The car's
 forward direction depends on which side of the car the door is on: for a door on the car's left
@@ -8,7 +8,7 @@ forward direction depends on which side of the car the door is on: for a door on
 that "outside" is always -Y.
 
 The paper gives d (roof-rail height above the sill top) and s (seat height offset); the rest are
-mock-up parameters with documented defaults (METHOD.md section 2, Decision).
+mock-up parameters with documented defaults (docs/method.md §2).
 """
 
 from __future__ import annotations

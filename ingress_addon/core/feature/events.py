@@ -1,4 +1,4 @@
-"""Detection of the 8 keyframe events (METHOD.md section 3) from joint trajectories.
+"""Detection of the 8 keyframe events (docs/method.md §3) from joint trajectories.
 
 Frame of the add-on (layout.py): door plane y = 0 (outside y < 0), ground z = 0, car floor at
 layout.floor_height.  Events (skeleton.EVENTS):

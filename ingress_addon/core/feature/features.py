@@ -1,4 +1,4 @@
-"""Pose features (18-D per keyframe event) and the 144-D motion feature (METHOD.md section 4).
+"""Pose features (18-D per keyframe event) and the 144-D motion feature (docs/method.md §4).
 
 Per pose, in this order (names in POSE_FEATURE_NAMES):
 
@@ -13,7 +13,7 @@ abd_l/abd_r  2   leg abduction: angle of the thigh out of the pelvis' sagittal p
 knee_l/_r    2   knee extension: angle at the knee between thigh and shank, rad (pi = straight)
 ==========  ===  ==========================================================================
 
-Units and scaling (METHOD.md "Open", settled here): angles are in radians, unscaled.  A unit
+Units and scaling (docs/method.md §4): angles are in radians, unscaled.  A unit
 vector turned by a small angle a moves by about a in Euclidean distance (2 sin(a/2)), so an
 angle of a radians and a direction change of a radians weigh the same in ||u_s - u_t||: no
 component dominates because of its unit.  Extension angles are pi when the segment is straight.

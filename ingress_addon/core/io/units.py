@@ -1,6 +1,6 @@
 """Units, up axis and placement: from a BVH clip in its own frame to a `Motion` in the add-on frame.
 
-The add-on frame (METHOD.md section 7, layout.py): metres, Z up, ground at z = 0, door plane
+The add-on frame (docs/method.md §7, layout.py): metres, Z up, ground at z = 0, door plane
 y = 0 with the car on +Y.  The conversion of a clip is, in this order:
 
 1. scale by the length unit (given, or detected from the skeleton's standing height: a standing

@@ -1,4 +1,4 @@
-"""Gaussian-process latent variable model (Lawrence 2004/2005): the 2-D map of METHOD.md section 5.
+"""Gaussian-process latent variable model (Lawrence 2004/2005): the 2-D map of docs/method.md §5.
 
 Pure numpy/scipy (never imports bpy) and works on any N x D array.
 
@@ -44,7 +44,7 @@ is refused or flagged in plain words (``check_data``): fewer rows than the map h
 all rows identical (refused), rows on a line for a 2-D map, a fit that did not converge (warnings
 in ``info["warnings"]``).
 
-Blend weights for synthesis (METHOD.md section 6)
+Blend weights for synthesis (docs/method.md §6)
 -------------------------------------------------
 ``weights(r, smoothing)`` returns s = w + (1 - sum w) / N with w = K^-1 k(r), k(r) the noise-free
 cross-covariance (RBF + bias).  With centred features, s @ Y equals the posterior mean ``predict``.
@@ -613,7 +613,7 @@ class GPLVM:
 
         The variance is that of the noise-free function f in normalised units (the same for every
         column; multiply by scale**2 for a column's data units); ``include_noise`` adds w.  It is
-        what the map shading shows (METHOD.md section 5).  A 1-D x_star gives (D,) and a float.
+        what the map shading shows (docs/method.md §5).  A 1-D x_star gives (D,) and a float.
         """
         pts, single = self._points(x_star)
         _, kinv, alpha = self._factor()
@@ -626,7 +626,7 @@ class GPLVM:
         return (mean[0], float(var[0])) if single else (mean, var)
 
     def weights(self, x_star: Any, smoothing: bool = True) -> np.ndarray:
-        """Blend weights s(r) over the training rows (METHOD.md section 6); each set sums to 1.
+        """Blend weights s(r) over the training rows (docs/method.md §6); each set sums to 1.
 
         w = K^-1 k(r) and s = w + (1 - sum w) / N.  smoothing=True (default, recommended for
         synthesis, see the module docstring) uses K with the white term, so s @ Y is the posterior

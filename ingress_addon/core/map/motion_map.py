@@ -1,4 +1,4 @@
-"""The motion map: the training set of motion features and the trained 2-D map (METHOD.md section 5).
+"""The motion map: the training set of motion features and the trained 2-D map (docs/method.md §5).
 
 Pure numpy (never imports bpy).  The flow, shared by the Blender operator, the ``train`` CLI and
 the tests::

@@ -1,4 +1,4 @@
-"""Synthesis: a constrained ingress motion for a map point (METHOD.md section 6), numpy/scipy only.
+"""Synthesis: a constrained ingress motion for a map point (docs/method.md §6), numpy/scipy only.
 
 Flow for blend weights s over the training motions ("exemplars") and a target person (a
 core.body.manikin.Manikin) in a layout::
