@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from ..core.body import kinematics
 from ..core.body.manikin import Manikin, ManikinError
 from ..core.body.pose_fit import segment_rotations
 from ..core.body.skeleton import JOINTS
@@ -100,30 +101,6 @@ def rig_target(ob, stature: float | None = None) -> RigTarget:
 # ------------------------------------------------------------------------------------------
 
 
-def _quat_from_matrices(m: np.ndarray) -> np.ndarray:
-    """(..., F, 3, 3) rotations -> (..., F, 4) quaternions (w, x, y, z), sign-continuous over frames.
-
-    Shepperd's method: divide by the largest of 4w^2, 4x^2, 4y^2, 4z^2, so no component comes from
-    the square root of a small, rounding-dominated number.  Several bones go in one call."""
-    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
-    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
-    k = np.argmax(cand, axis=-1)
-    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))
-    d21, d02, d10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
-    s21, s02, s10 = m[..., 2, 1] + m[..., 1, 2], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 0] + m[..., 0, 1]
-    q4 = 0.25 * s
-    cases = np.stack([np.stack([q4, d21 / s, d02 / s, d10 / s], -1),
-                      np.stack([d21 / s, q4, s10 / s, s02 / s], -1),
-                      np.stack([d02 / s, s10 / s, q4, s21 / s], -1),
-                      np.stack([d10 / s, s02 / s, s21 / s, q4], -1)], -2)  # (..., F, 4 cases, 4)
-    q = np.take_along_axis(cases, k[..., None, None], -2)[..., 0, :]
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    flips = np.sum(q[..., 1:, :] * q[..., :-1, :], axis=-1) < 0.0
-    odd = np.cumsum(flips, axis=-1) % 2 == 1
-    sign = np.concatenate([np.ones(q.shape[:-2] + (1,)), np.where(odd, -1.0, 1.0)], axis=-1)
-    return q * sign[..., None]
-
-
 def _rest_levels(rig: RigTarget) -> tuple[np.ndarray, list[tuple[np.ndarray, ...]], np.ndarray]:
     """(rest matrices (B, 4, 4) in rig.order, the bones level by level (index, parent index, rest
     relative to the parent, mapped joint or -1), mapped joint per bone); read once per rig (the
@@ -142,13 +119,7 @@ def _rest_levels(rig: RigTarget) -> tuple[np.ndarray, list[tuple[np.ndarray, ...
     ji = {j: i for i, j in enumerate(JOINTS)}
     by_bone = {name: ji[j] for j, name in rig.joints.items() if not name.endswith(END)}
     joint = np.array([by_bone.get(name, -1) for name in rig.order])
-    depth = np.zeros(len(rig.order), int)
-    for i, par in enumerate(parent):  # parents come first
-        depth[i] = depth[par] + 1 if par >= 0 else 0
-    levels = []
-    for d in range(int(depth.max()) + 1 if depth.size else 0):
-        idx = np.flatnonzero(depth == d)
-        levels.append((idx, parent[idx], local[idx], joint[idx]))
+    levels = [(idx, parent[idx], local[idx], joint[idx]) for idx in kinematics.depth_levels(parent)]
     rig._rest_cache = (rest, levels, joint)
     return rig._rest_cache
 
@@ -256,7 +227,7 @@ def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=Non
     quat_bones = [b for b in channels if ob.pose.bones[b].rotation_mode == "QUATERNION"]
     quats = {}
     if quat_bones:  # every quaternion bone in one batched call
-        q = _quat_from_matrices(np.stack([channels[b]["rotation"] for b in quat_bones]))
+        q = kinematics.matrix_to_quaternion(np.stack([channels[b]["rotation"] for b in quat_bones]))
         quats = dict(zip(quat_bones, q))
     curves, columns = [], []
     for bone_name, entry in channels.items():
@@ -269,7 +240,7 @@ def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=Non
         if mode == "QUATERNION":
             values.append(("rotation_quaternion", quats[bone_name]))
         else:
-            values.append(("rotation_euler", _eulers(entry["rotation"], mode)))
+            values.append(("rotation_euler", kinematics.matrix_to_euler_xyz(entry["rotation"], mode)))
         for prop, arr in values:
             path = f'pose.bones["{esc}"].{prop}'
             for i in range(arr.shape[1]):
@@ -283,19 +254,6 @@ def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=Non
         _set_keys(fc, row)
     library._assign_action(ob, action)
     return action
-
-
-def _eulers(m: np.ndarray, order: str) -> np.ndarray:
-    from mathutils import Matrix
-
-    out = np.empty((m.shape[0], 3))
-    prev = None
-    for f in range(m.shape[0]):
-        mat = Matrix(m[f].tolist())
-        e = mat.to_euler(order, prev) if prev is not None else mat.to_euler(order)
-        out[f] = tuple(e)
-        prev = e
-    return out
 
 
 def action_positions(rig: RigTarget, action, frames: np.ndarray) -> np.ndarray:

@@ -102,3 +102,36 @@ def test_bvh_clip_uses_it(cmu_clip_path):
     frames = [0, 105, 209]
     expected = _naive_fk(rot[frames], trans[frames], clip.parents)
     assert clip.world_positions()[frames] == pytest.approx(expected, abs=1e-9)
+
+
+@pytest.mark.parametrize("order", ["ZXY", "XYZ", "YZX", "ZYX"])
+def test_matrix_to_euler_inverts_the_listed_product(order):
+    """Known answer: R = R_a(a) R_b(b) R_c(c) built by hand gives back (a, b, c) for a middle angle
+    inside (-90, 90) degrees; a smooth turn past 180 degrees stays continuous (no 360-degree jump)."""
+    a = np.linspace(-3.0, 3.5, 40)  # the outer angle passes +180 degrees
+    b = np.linspace(-1.2, 1.2, 40)
+    c = np.linspace(0.4, -2.9, 40)
+    m = np.array([_rot(order[0], x) @ _rot(order[1], y) @ _rot(order[2], z) for x, y, z in zip(a, b, c)])
+    got = kin.matrix_to_euler(m, order)
+    assert got == pytest.approx(np.stack([a, b, c], axis=1), abs=1e-9)
+    assert np.abs(np.diff(got, axis=0)).max() < 0.5
+
+
+@pytest.mark.parametrize("mode", ["XYZ", "ZXY", "YXZ"])
+def test_matrix_to_euler_xyz_is_blender_modes_inverse(mode):
+    rng = np.random.default_rng(3)
+    xyz = rng.uniform(-1.2, 1.2, (25, 3))
+    m = kin.euler_xyz_matrices(xyz, mode)
+    assert kin.matrix_to_euler_xyz(m, mode) == pytest.approx(xyz, abs=1e-9)
+
+
+def test_matrix_to_quaternion_round_trip_and_sign_continuity():
+    """Quaternions back to the same matrices, and consecutive frames never flip sign (a flip would make
+    Blender interpolate the long way round), here for a rotation turning through 360 degrees."""
+    t = np.linspace(0.0, 2 * np.pi, 50)
+    m = np.stack([np.stack([_rot("Z", x) @ _rot("X", 0.3) for x in t]),
+                  np.stack([_rot("Y", -x) for x in t])])  # two bones, (2, F, 3, 3)
+    q = kin.matrix_to_quaternion(m)
+    assert q.shape == (2, 50, 4)
+    assert kin.quaternion_matrices(q) == pytest.approx(m, abs=1e-12)
+    assert (np.sum(q[:, 1:] * q[:, :-1], axis=-1) > 0).all()

@@ -17,13 +17,18 @@ matrices (..., 3, 3) and unit quaternions (..., 4, w first) are both accepted.
 
 Joints are processed one depth level at a time (all joints at depth d in one batched product), so
 the cost is a few numpy calls per level of the hierarchy, not per joint.
+
+The inverse direction (Euler angles and quaternions from rotation matrices, for the BVH writer and the
+rig writer) is here too, on scipy's `Rotation`, so every conversion of the add-on has one home.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 _AXES = "XYZ"
 
@@ -100,6 +105,47 @@ def quaternion_matrices(q: np.ndarray) -> np.ndarray:
         np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
         np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
     ], -2)
+
+
+def matrix_to_euler(m: np.ndarray, order: str) -> np.ndarray:
+    """(F, 3, 3) rotations -> (F, 3) angles in radians listed in `order`, the inverse of `euler_matrices`
+    (BVH convention: R = R_order[0] @ R_order[1] @ R_order[2]).
+
+    Each channel is unwrapped over frames, so a turn through 180 degrees gives no 360-degree jump in a
+    curve; at gimbal lock the remaining turn goes into the first angle (no warning: it is expected there).
+    """
+    order = order.upper()
+    if len(order) != 3 or any(a not in _AXES for a in order):
+        raise ValueError(f"rotation order {order!r} is not three of X, Y, Z")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # scipy's "Gimbal lock detected"
+        angles = Rotation.from_matrix(np.asarray(m, dtype=float)).as_euler(order)
+    return np.unwrap(angles.reshape(-1, 3), axis=0).reshape(angles.shape)
+
+
+def matrix_to_euler_xyz(m: np.ndarray, mode: str) -> np.ndarray:
+    """(F, 3, 3) -> (F, 3) radians indexed by axis (x, y, z) for Blender's rotation_mode `mode`, the
+    inverse of `euler_xyz_matrices`."""
+    order = mode.upper()[::-1]
+    listed = matrix_to_euler(m, order)
+    out = np.empty_like(listed)
+    out[..., [_AXES.index(a) for a in order]] = listed
+    return out
+
+
+def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
+    """(..., F, 3, 3) rotations -> (..., F, 4) unit quaternions (w, x, y, z), sign-continuous over the
+    frame axis (a quaternion and its negative are the same rotation; a sign flip between two frames
+    would make Blender's interpolation turn the long way round)."""
+    m = np.asarray(m, dtype=float)
+    xyzw = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat().reshape(m.shape[:-2] + (4,))
+    q = np.concatenate([xyzw[..., 3:], xyzw[..., :3]], axis=-1)
+    if q.ndim < 2:
+        return q
+    flips = np.sum(q[..., 1:, :] * q[..., :-1, :], axis=-1) < 0.0
+    odd = np.cumsum(flips, axis=-1) % 2 == 1
+    sign = np.concatenate([np.ones(q.shape[:-2] + (1,)), np.where(odd, -1.0, 1.0)], axis=-1)
+    return q * sign[..., None]
 
 
 def as_matrices(rotations: np.ndarray) -> np.ndarray:

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..body import kinematics
 from ..body.anthropometry import RATIOS
 from ..body.manikin import Manikin
 from ..body.pose_fit import segment_rotations
@@ -30,39 +31,6 @@ ORDER = "ZXY"
 DECIMALS = 4
 BVH_JOINTS = tuple(j for j in JOINTS if j != "head_top")
 _I = {j: i for i, j in enumerate(JOINTS)}
-
-
-def _axis(a: str, angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    o, z = np.ones_like(angle), np.zeros_like(angle)
-    if a == "X":
-        rows = [[o, z, z], [z, c, -s], [z, s, c]]
-    elif a == "Y":
-        rows = [[c, z, s], [z, o, z], [-s, z, c]]
-    else:
-        rows = [[c, -s, z], [s, c, z], [z, z, o]]
-    return np.stack([np.stack(r, -1) for r in rows], -2)
-
-
-def euler_to_matrix(deg: np.ndarray, order: str = ORDER) -> np.ndarray:
-    """(F, 3) degrees in channel order -> (F, 3, 3) = R_a0 @ R_a1 @ R_a2 (BVH convention)."""
-    rad = np.radians(deg)
-    m = _axis(order[0], rad[:, 0]) @ _axis(order[1], rad[:, 1]) @ _axis(order[2], rad[:, 2])
-    return m
-
-
-def matrix_to_euler_zxy(m: np.ndarray) -> np.ndarray:
-    """(F, 3, 3) -> (F, 3) degrees (Z, X, Y) with R = Rz @ Rx @ Ry."""
-    # R = Rz Rx Ry: R[2,1] = sin x; R[2,0] = -cos x sin y; R[2,2] = cos x cos y;
-    # R[0,1] = -sin z cos x; R[1,1] = cos z cos x
-    x = np.arcsin(np.clip(m[:, 2, 1], -1.0, 1.0))
-    y = np.arctan2(-m[:, 2, 0], m[:, 2, 2])
-    z = np.arctan2(-m[:, 0, 1], m[:, 1, 1])
-    near = np.abs(m[:, 2, 1]) > 1.0 - 1e-9  # gimbal lock: put all of the remaining turn into z
-    if near.any():
-        y = np.where(near, 0.0, y)
-        z = np.where(near, np.arctan2(m[:, 1, 0], m[:, 0, 0]), z)
-    return np.degrees(np.stack([z, x, y], axis=1))
 
 
 def _end_offsets(rest: np.ndarray) -> dict[str, np.ndarray]:
@@ -115,7 +83,7 @@ def bvh_text(positions: np.ndarray, fps: float, target: Manikin) -> str:
     for j in order:
         par = PARENT[j]
         local = rot[:, _I[j]] if par is None else np.swapaxes(rot[:, _I[par]], -1, -2) @ rot[:, _I[j]]
-        cols.append(np.round(matrix_to_euler_zxy(c @ local @ c.T), DECIMALS))
+        cols.append(np.round(np.degrees(kinematics.matrix_to_euler(c @ local @ c.T, ORDER)), DECIMALS))
     data = np.concatenate(cols, axis=1)
     lines += ["MOTION", f"Frames: {p.shape[0]}", f"Frame Time: {1.0 / fps:.9f}"]
     lines += [" ".join(_fmt(v) for v in row) for row in data]
