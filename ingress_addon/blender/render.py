@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import bpy
 import numpy as np
 
-from ..core.body.skeleton import JOINTS
+from ..core.body.skeleton import JOINTS, positions_at
 from ..core.body.volumes import body_volumes
 from ..core.car.clearance import canonical_positions
 from ..core.car.layout import Layout
@@ -367,7 +367,7 @@ def setup_review(scene: bpy.types.Scene, motion: review.ReviewMotion, settings: 
         times = review.normalised_times(motion.frames, settings.frames, settings.start, settings.end)
     else:
         times = review.clip_times(motion.frames, motion.fps, settings.fps, settings.start, settings.end)
-    positions = review.resample(motion.positions, times)
+    positions = positions_at(motion.positions, times)
     mockup_scene.build_mockup(scene, motion.layout)
     build_body(scene, positions, motion.stature, joints=motion.joints, name=body_name)
     if settings.body == "manikin" and set(JOINTS) <= set(motion.joints):

@@ -135,3 +135,14 @@ def test_matrix_to_quaternion_round_trip_and_sign_continuity():
     assert q.shape == (2, 50, 4)
     assert kin.quaternion_matrices(q) == pytest.approx(m, abs=1e-12)
     assert (np.sum(q[:, 1:] * q[:, :-1], axis=-1) > 0).all()
+
+
+def test_positions_at_interpolates_linearly_and_holds_the_ends():
+    """The one resampler: known answers on a straight-line motion, a scalar frame giving one pose."""
+    from ingress_addon.core.body.skeleton import positions_at
+
+    p = np.arange(5.0)[:, None, None] * np.array([1.0, -2.0, 0.5]) + np.zeros((5, 2, 3))
+    got = positions_at(p, np.array([0.0, 0.25, 2.5, 4.0, 7.0, -1.0]))
+    assert got[:, 0, 0] == pytest.approx([0.0, 0.25, 2.5, 4.0, 4.0, 0.0])
+    assert got[:, 1, 1] == pytest.approx([0.0, -0.5, -5.0, -8.0, -8.0, 0.0])
+    assert positions_at(p, 1.5).shape == (2, 3)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ingress_addon.core.body.skeleton import positions_at as resample
 from ingress_addon.core.car import layout as core_layout
 from ingress_addon.core.review.clip import (
     ReviewError,
@@ -13,7 +14,6 @@ from ingress_addon.core.review.clip import (
     fit_camera,
     normalised_times,
     overlay_notes,
-    resample,
     view_direction,
 )
 

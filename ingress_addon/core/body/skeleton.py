@@ -69,6 +69,20 @@ EVENT_LABELS: dict[str, str] = {
 }
 
 
+def positions_at(positions: np.ndarray, frames: np.ndarray | float) -> np.ndarray:
+    """Joint positions (F, J, 3) at fractional frame numbers, linear between captured frames.
+
+    The one resampler of the add-on (review clips, prediction's normalised time, poses at events):
+    frames outside 0..F-1 are held at the first or last frame.  A scalar frame gives one (J, 3) pose.
+    """
+    p = np.asarray(positions, dtype=float)
+    t = np.clip(np.asarray(frames, dtype=float), 0.0, p.shape[0] - 1)
+    lo = np.floor(t).astype(int)
+    hi = np.minimum(lo + 1, p.shape[0] - 1)
+    w = (t - lo)[..., None, None]
+    return (1.0 - w) * p[lo] + w * p[hi]
+
+
 @dataclass
 class Motion:
     """Joint trajectories of one captured or generated motion."""

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..body.skeleton import EVENTS, JOINTS, Motion
+from ..body.skeleton import EVENTS, JOINTS, Motion, positions_at
 from ..car.layout import DOOR_SIDES, Layout
 from ..car.layout import from_dict as layout_from_dict
 
@@ -180,10 +180,7 @@ def _pose_at(motion: Motion, frame: float, event: str) -> np.ndarray:
     if not 0.0 <= frame <= motion.frames - 1:
         raise FeatureError(f"motion {motion.name!r}: event {event} at frame {frame:g} is outside "
                            f"the motion's 0..{motion.frames - 1}")
-    lo = int(np.floor(frame))
-    hi = min(lo + 1, motion.frames - 1)
-    t = frame - lo
-    return (1.0 - t) * motion.positions[lo] + t * motion.positions[hi]
+    return positions_at(motion.positions, frame)
 
 
 def split_motion_feature(u: np.ndarray) -> np.ndarray:

@@ -1,7 +1,8 @@
 """What a review clip shows, computed without Blender: timing, overlay text, camera framing.
 
-* ``resample``: joint positions at the clip's frame rate (linear between captured frames), or on
-  a normalised time 0..1 so two motions of different lengths play in sync side by side;
+* ``clip_times``: the frame times of a clip at its frame rate (core.body.skeleton.positions_at
+  resamples the joints there), or a normalised time 0..1 so two motions of different lengths
+  play in sync side by side;
 * ``overlay_notes``: the text burnt into each frame (layout, map point or group, frame, the event
   that has just happened);
 * ``fit_camera``: where a camera looking along a direction must stand so that every given point
@@ -54,16 +55,6 @@ def normalised_times(frames: int, n: int, start: int = 0, end: int | None = None
     if not 0 <= start <= end <= frames - 1:
         raise ReviewError(f"frame range {start}:{end} is outside the motion's frames 0:{frames - 1}")
     return np.linspace(start, end, max(int(n), 1))
-
-
-def resample(positions: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """(F, J, 3) positions at fractional frame ``times`` (linear between frames)."""
-    p = np.asarray(positions, dtype=float)
-    t = np.clip(np.asarray(times, dtype=float), 0.0, p.shape[0] - 1)
-    i0 = np.floor(t).astype(int)
-    i1 = np.minimum(i0 + 1, p.shape[0] - 1)
-    w = (t - i0)[:, None, None]
-    return (1.0 - w) * p[i0] + w * p[i1]
 
 
 def event_names(events: Mapping[str, int | float | None]) -> list[tuple[float, str]]:

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..body.manikin import Manikin
-from ..body.skeleton import EVENTS, JOINTS, LINKS, Motion
+from ..body.skeleton import EVENTS, JOINTS, LINKS, Motion, positions_at
 from ..car.layout import LENGTH_FIELDS, Layout, validate
 from .constraints import Projector
 from .synthesizer import Exemplar, SynthesisError, Synthesizer
@@ -168,7 +168,7 @@ class Library:
             if np.any(ev < 0) or np.any(ev > f - 1):
                 raise PredictionError(f"{m.motion_id}: an event lies outside the motion's {f} frames")
             src = np.linspace(0.0, f - 1.0, samples)
-            dense.append(_lerp_frames(p, src))
+            dense.append(positions_at(p, src))
             event_t.append(ev / (f - 1))
             dur.append((f - 1) / m.fps)
             ing.append((ev[EVENTS.index("foot2_land")] - ev[EVENTS.index("foot1_off")]) / m.fps)
@@ -214,14 +214,6 @@ class Library:
             raise PredictionError(f"{name}: not a saved prediction library ({exc})") from None
         return cls(ids=meta["ids"], labels=meta["labels"], subjects=meta["subjects"],
                    layout_records=[from_dict(d, source=name) for d in meta["layouts"]], **arrays)
-
-
-def _lerp_frames(p: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """Positions at fractional frames (linear interpolation)."""
-    lo = np.clip(np.floor(frames).astype(int), 0, p.shape[0] - 1)
-    hi = np.minimum(lo + 1, p.shape[0] - 1)
-    a = (frames - lo)[:, None, None]
-    return p[lo] * (1.0 - a) + p[hi] * a
 
 
 # --------------------------------------------------------------------------------------------
@@ -708,7 +700,7 @@ class Predictor:
 def on_normalised_time(positions: np.ndarray, samples: int = DEFAULT_SAMPLES) -> np.ndarray:
     """A captured motion (F, J, 3) at ``samples`` evenly spaced points of normalised time."""
     p = np.asarray(positions, float)
-    return _lerp_frames(p, np.linspace(0.0, p.shape[0] - 1.0, samples))
+    return positions_at(p, np.linspace(0.0, p.shape[0] - 1.0, samples))
 
 
 def joint_error(a: np.ndarray, b: np.ndarray) -> float:
