@@ -111,10 +111,15 @@ function readSettings(job) {
         if (spec.type === "string") {
             v = v.trim();
             if (spec.required && v === "") fail(spec.key, "is required (it is empty)");
-            if (spec.subtype === "dir_path" && v !== "" && !isAbsolutePath(v))
-                fail(spec.key, "'" + v + "' is not an absolute path on the farm");
         }
         s[spec.key] = v;
+    }
+    for (i = 0; i < JOB_TYPE.settings.length; i++) {
+        spec = JOB_TYPE.settings[i];
+        v = s[spec.key];
+        // a folder typed in Blender may be blend-relative: its evaluated `_abs` twin is used instead
+        if (spec.subtype !== "dir_path" || !v || s[spec.key + "_abs"]) continue;
+        if (!isAbsolutePath(v)) fail(spec.key, "'" + v + "' is not an absolute path on the farm");
     }
     if (s.python === "") fail("python", "is empty");
     if (s.base === "") fail("base", "is empty");

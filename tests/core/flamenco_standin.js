@@ -1,106 +1,108 @@
-// A stand-in for Flamenco Manager's job-compiler runtime, after its documentation
-// (flamenco.blender.org/usage/job-types and .../jobs-tasks-commands/commands): a script defines
-// JOB_TYPE (label, settings with key/type/default/required) and compileJob(job); it builds tasks
-// with author.Task(name, type), task.addCommand(author.Command(name, parameters)),
-// task.addDependency(other) and job.addTask(task).
+// A stand-in for Flamenco Manager 3.x's job compiler, under Node, behaving as the Manager does
+// (internal/manager/job_compilers, read from its sources) rather than as one would like it to:
+//   - the script runs in strict mode, in a context with the Manager's globals only: author
+//     (Task, Command), print, alert, path (basename, dirname, join, stem), process (platform, cwd),
+//     formatTimestampLocal; no console, no require;
+//   - job.settings is exactly what was submitted: no defaults filled, `required` not enforced,
+//     no type checks (all of that is the job type's own business, see readSettings());
+//   - author.Command passes any command name and parameters through (only the Worker knows its
+//     commands; tests/core/test_flamenco.py checks them against the Worker's command table);
+//   - job.addTask(task) stores a copy of the task: commands or dependencies added after it are lost;
+//   - a dependency on a task that is not in the job fails, as storing such a job does.
+// The ECMAScript features goja lacks are not refused here: the goja harness
+// (farm/flamenco/goja_harness, tools/goja.sh) compiles the script in the Manager's engine.
 //
 // usage: node flamenco_standin.js JOB_SCRIPT.js SETTINGS.json  ->  JSON of the compiled job on stdout
-// Exit 2 with a message on stderr for a bad setting or a script error.
+// (the same shape as the goja harness's).  Exit 2 with a message on stderr for a script error.
 "use strict";
 const fs = require("fs");
+const nodePath = require("path");
 const vm = require("vm");
 
-const TYPES = {
-    string: (v) => typeof v === "string",
-    int32: (v) => Number.isInteger(v) && v >= -2147483648 && v <= 2147483647,
-    float: (v) => typeof v === "number" && Number.isFinite(v),
-    bool: (v) => typeof v === "boolean",
-};
-const COMMANDS = {
-    // Flamenco Worker's commands and their parameters
-    exec: { exe: "string", args: "array" },
-    "blender-render": { exe: "string", exeArgs: "string", argsBefore: "array", blendfile: "string", args: "array" },
-    echo: { message: "string" },
-    sleep: { duration_in_seconds: "number" },
-};
-
 function fail(message) {
-    process.stderr.write(`flamenco stand-in: ${message}\n`);
+    process.stderr.write(`flamenco stand-in: ${String(message).replace(/\n/g, " ")}\n`);
     process.exit(2);
 }
 
-function checkCommand(name, params) {
-    const spec = COMMANDS[name];
-    if (!spec) fail(`unknown command '${name}'`);
-    for (const [key, kind] of Object.entries(spec)) {
-        const v = params[key];
-        if (v === undefined) fail(`command '${name}': missing parameter '${key}'`);
-        if (kind === "array" && !(Array.isArray(v) && v.every((x) => typeof x === "string")))
-            fail(`command '${name}': '${key}' must be a list of strings`);
-        if (kind !== "array" && typeof v !== kind) fail(`command '${name}': '${key}' must be a ${kind}`);
-    }
-    for (const key of Object.keys(params)) if (!(key in spec)) fail(`command '${name}': unknown parameter '${key}'`);
-}
-
+let nextId = 0;
 const author = {
     Task(name, type) {
-        if (typeof name !== "string" || typeof type !== "string") fail("author.Task(name, type) needs two strings");
+        name = String(name).trim();
+        type = String(type).trim();
+        if (name === "") throw new Error("author.Task(name, type): name is required");
+        if (type === "") throw new Error("author.Task(name, type): type is required");
         return {
-            name, type, commands: [], dependencies: [],
-            addCommand(cmd) { this.commands.push(cmd); },
+            id: ++nextId, name, type, commands: [], dependencies: [],
+            addCommand(cmd) { this.commands.push({ name: cmd.name, parameters: cmd.parameters }); },
             addDependency(task) { this.dependencies.push(task); },
         };
     },
     Command(name, parameters) {
-        checkCommand(name, parameters);
-        return { name, parameters };
+        return { name: String(name), parameters };
     },
+};
+
+function printer(prefix) {
+    return (...args) => process.stderr.write(prefix + args.map(String).join(" ") + "\n");
+}
+
+const globals = {
+    author,
+    print: printer("print: "),
+    alert: printer("alert: "),
+    path: {
+        basename: (p) => nodePath.posix.basename(p),
+        dirname: (p) => nodePath.posix.dirname(p),
+        join: (...p) => nodePath.posix.join(...p),
+        stem: (p) => nodePath.posix.parse(p).name,
+    },
+    process: { platform: process.platform, cwd: () => process.cwd() },
+    formatTimestampLocal: (t) => new Date(t).toISOString().slice(0, 17).replace("T", "_").replace(/:/g, ""),
 };
 
 const [script, settingsFile] = process.argv.slice(2);
 if (!script || !settingsFile) fail("usage: node flamenco_standin.js JOB_SCRIPT.js SETTINGS.json");
-const context = vm.createContext({ author, print: (...a) => process.stderr.write(a.join(" ") + "\n") });
+const context = vm.createContext(globals);
+vm.runInContext("delete globalThis.console;", context);  // V8 gives every context one; goja has none
+// strict mode whatever the script says, as the Manager compiles it; on the first line, so that
+// line numbers stay the script's.  The tail finds `const` declarations too, as goja's Get does.
+const source = '"use strict";' + fs.readFileSync(script, "utf8")
+    + '\n;globalThis.__jobType = typeof JOB_TYPE === "undefined" ? undefined : JOB_TYPE;'
+    + '\nglobalThis.__compileJob = typeof compileJob === "undefined" ? undefined : compileJob;';
 try {
-    vm.runInContext(fs.readFileSync(script, "utf8") + "\n;this.JOB_TYPE = JOB_TYPE; this.compileJob = compileJob;",
-                    context, { filename: script });
+    vm.runInContext(source, context, { filename: script });
 } catch (e) {
     fail(`${script}: ${e}`);
 }
-const jobType = context.JOB_TYPE;
-if (!jobType || typeof jobType.label !== "string" || !Array.isArray(jobType.settings)) fail("JOB_TYPE needs a label and settings");
-if (typeof context.compileJob !== "function") fail("the script defines no compileJob(job)");
+const jobType = context.__jobType;
+if (!jobType || typeof jobType.label !== "string" || !Array.isArray(jobType.settings))
+    fail(`${script} does not define a proper JOB_TYPE object`);
+if (typeof context.__compileJob !== "function") fail(`${script} does not define a compileJob(job) function`);
 
-const given = JSON.parse(fs.readFileSync(settingsFile, "utf8"));
-const settings = {};
-const known = new Set();
-for (const s of jobType.settings) {
-    if (!TYPES[s.type]) fail(`setting '${s.key}': unknown type '${s.type}'`);
-    known.add(s.key);
-    let v = given[s.key];
-    if (v === undefined) v = s.default;
-    if (v === undefined || (s.required && v === "")) {
-        if (s.required) fail(`setting '${s.key}' is required`);
-        continue;
-    }
-    if (!TYPES[s.type](v)) fail(`setting '${s.key}': ${JSON.stringify(v)} is not a ${s.type}`);
-    settings[s.key] = v;
-}
-for (const key of Object.keys(given)) if (!known.has(key)) fail(`unknown setting '${key}'`);
-
-const tasks = [];
-const job = { name: "test job", settings, addTask(t) { tasks.push(t); } };
+let settings;
 try {
-    context.compileJob(job);
+    settings = JSON.parse(fs.readFileSync(settingsFile, "utf8"));
+} catch (e) {
+    fail(`${settingsFile}: ${e}`);
+}
+const stored = [];
+const job = {
+    name: "stand-in job", created: new Date(), settings, metadata: {},
+    addTask(t) {
+        // a copy, as the Manager's AddTask appends *task by value
+        stored.push({ id: t.id, name: t.name, type: t.type, commands: t.commands.slice(),
+                      dependencies: t.dependencies.slice() });
+    },
+};
+try {
+    context.__compileJob(job);
 } catch (e) {
     fail(`compileJob: ${e}`);
 }
-const names = new Set();
-for (const t of tasks) {
-    if (names.has(t.name)) fail(`two tasks named '${t.name}'`);
-    names.add(t.name);
-}
-const out = tasks.map((t) => {
-    for (const d of t.dependencies) if (!tasks.includes(d)) fail(`task '${t.name}' depends on a task not in the job`);
+const ids = new Set(stored.map((t) => t.id));
+const tasks = stored.map((t) => {
+    for (const d of t.dependencies)
+        if (!ids.has(d.id)) fail(`compileJob: task '${t.name}' depends on '${d.name}', which is not in the job`);
     return { name: t.name, type: t.type, commands: t.commands, dependencies: t.dependencies.map((d) => d.name) };
 });
-process.stdout.write(JSON.stringify({ label: jobType.label, tasks: out }, null, 1) + "\n");
+process.stdout.write(JSON.stringify({ label: jobType.label, job_type: jobType, settings, tasks }, null, 1) + "\n");

@@ -110,8 +110,9 @@ type jobSetting struct {
 }
 
 type jobType struct {
-	Label    string       `json:"label"`
-	Settings []jobSetting `json:"settings"`
+	Label       string       `json:"label"`
+	Description string       `json:"description,omitempty"`
+	Settings    []jobSetting `json:"settings"`
 }
 
 func fail(format string, args ...interface{}) {
