@@ -454,3 +454,127 @@ def test_farm_commands_give_the_same_csv_as_local_jobs(goja_harness, tmp_path):
     assert farm_csv == local_csv
     assert farm_csv.count(b"\n") == 1 + 24
     assert os.path.exists(os.path.join(farm_out, "heatmap_head_clearance_m_d_s.png"))
+
+
+# -- point 7: submission without a .blend (farm/flamenco/submit.py, through the Manager's API) ----
+
+SUBMIT = os.path.join(ROOT, "farm", "flamenco", "submit.py")
+
+
+class _FakeManager:
+    """The Manager's API endpoints submit.py uses, on 127.0.0.1, compiling jobs in the goja harness."""
+
+    def __init__(self, harness: str, tmp_path, version: str = "3.8.5", workers=()):
+        import http.server
+        import threading
+
+        self.harness, self.tmp_path, self.version, self.workers = harness, tmp_path, version, list(workers)
+        self.posted: list[tuple[str, dict]] = []
+        (tmp_path / "empty.json").write_text(json.dumps(_settings("/o")))
+        out = subprocess.run([harness, SCRIPT, str(tmp_path / "empty.json")], capture_output=True, text=True,
+                             timeout=60, check=True)
+        self.job_type = {**json.loads(out.stdout)["job_type"], "name": "ingress-sweep", "etag": "e1"}
+        manager = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *args):  # quiet
+                pass
+
+            def _send(self, code: int, body: object) -> None:
+                data = json.dumps(body).encode()
+                self.send_response(code)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
+            def do_GET(self):
+                routes = {"/api/v3/version": {"version": manager.version, "shortversion": manager.version,
+                                              "name": "fake", "git": "v0"},
+                          "/api/v3/jobs/type/ingress-sweep": manager.job_type,
+                          "/api/v3/worker-mgt/workers": {"workers": manager.workers}}
+                if self.path in routes:
+                    self._send(200, routes[self.path])
+                else:
+                    self._send(404, {"code": 404, "message": "not found"})
+
+            def do_POST(self):
+                job = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+                manager.posted.append((self.path, job))
+                path = manager.tmp_path / f"posted{len(manager.posted)}.json"
+                path.write_text(json.dumps(job["settings"]))
+                res = subprocess.run([manager.harness, SCRIPT, str(path)], capture_output=True, text=True,
+                                     timeout=60)
+                if res.returncode != 0:
+                    self._send(400, {"code": 400, "message": res.stderr.strip()})
+                elif self.path == "/api/v3/jobs/check":
+                    self._send(204, None)
+                else:
+                    self._send(200, {"id": "job-1", "status": "queued",
+                                     "tasks": len(json.loads(res.stdout)["tasks"])})
+
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
+        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.server.shutdown()
+        self.server.server_close()
+
+
+def _submit(manager: _FakeManager, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, SUBMIT, "--manager", manager.url, "--name", "roof sweep", *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+_SETS = ["--set", f"addon_root={ROOT}", "--set", "out_dir=/farm/sweep",
+         "--set", "grid=d=0.85:1.0:3 s=-0.03,0.06", "--set", "strategies=A_head_first,B_hips_first",
+         "--set", "chunk_size=5"]
+
+
+def test_submit_without_blender_through_the_api(goja_harness, tmp_path):
+    with _FakeManager(goja_harness, tmp_path) as manager:
+        res = _submit(manager, *_SETS)
+    assert res.returncode == 0, res.stderr
+    assert "submitted job 'roof sweep': job-1 (queued)" in res.stdout
+    (path, job), = manager.posted
+    assert path == "/api/v3/jobs" and job["type"] == "ingress-sweep" and job["type_etag"] == "e1"
+    assert job["settings"]["chunk_size"] == 5 and job["settings"]["grid"] == "d=0.85:1.0:3 s=-0.03,0.06"
+    assert job["submitter_platform"] and job["priority"] == 50 and job["name"] == "roof sweep"
+
+
+def test_submit_check_compiles_only(goja_harness, tmp_path):
+    with _FakeManager(goja_harness, tmp_path) as manager:
+        res = _submit(manager, *_SETS, "--check")
+    assert res.returncode == 0, res.stderr
+    assert [p for p, _ in manager.posted] == ["/api/v3/jobs/check"]
+
+
+def test_submit_refuses_an_old_manager_and_warns_of_old_workers(goja_harness, tmp_path):
+    with _FakeManager(goja_harness, tmp_path, version="3.2") as manager:
+        res = _submit(manager, *_SETS)
+    assert res.returncode == 2 and manager.posted == []
+    assert "Flamenco Manager 3.2" in res.stderr and "needs Flamenco 3.3 or newer" in res.stderr
+    workers = [{"id": "w1", "name": "old-box", "status": "awake", "version": "3.2", "can_restart": False},
+               {"id": "w2", "name": "new-box", "status": "awake", "version": "3.8.5", "can_restart": False}]
+    with _FakeManager(goja_harness, tmp_path, workers=workers) as manager:
+        res = _submit(manager, *_SETS)
+    assert res.returncode == 0, res.stderr
+    assert "Worker 'old-box' runs Flamenco '3.2'" in res.stderr and "new-box" not in res.stderr
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--set", "out_dir=sweep"],
+     "the Manager refused the job (400): goja-harness: compileJob: setting 'out_dir': 'sweep' is not"),
+    (["--set", "colour=red"], "--set colour: the job type has no such setting"),
+    (["--set", "chunk_size=many"], "setting 'chunk_size': 'many' is not an int32"),
+])
+def test_submit_refuses_bad_settings_with_one_line(goja_harness, tmp_path, extra, message):
+    with _FakeManager(goja_harness, tmp_path) as manager:
+        res = _submit(manager, *_SETS, *extra)
+    assert res.returncode == 2 and res.stdout == ""
+    assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
