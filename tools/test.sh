@@ -105,5 +105,8 @@ for v in "${BLENDERS[@]}"; do
   pytest_stage "Blender $v tests (tests/blender)" "$VENVS/bpy-$v/bin/python" tests/blender
 done
 
+# --- issue 22: the Flamenco job type compiled in goja, the Manager's engine (tools/goja.sh) ---
+run_stage "Flamenco job type in goja" bash tools/goja.sh check
+
 summary
 [ "$FAILED" -eq 0 ]
