@@ -13,6 +13,13 @@
 // job.addTask stores a copy of the task, so commands or dependencies added to a task after
 // job.addTask(task) are lost, as on the Manager.
 //
+// Where this goja (Debian's, from 2017) differs from the Managers' (2023): it runs ECMAScript 5.1
+// only, so the job type is written in ES5.1; a Go function must get exactly its number of
+// arguments; its ToValue has no float64 case, so the harness hands JSON numbers over as JS
+// numbers; its ExportTo ignores the field mapping, so JOB_TYPE is exported through JSON; and the
+// settings are a plain map[string]interface{} (the Manager's named JobSettings map behaves alike
+// in the newer goja).
+//
 // usage: goja-harness SCRIPT.js SETTINGS.json
 //
 // Prints {"label", "settings", "tasks": [{"name", "type", "commands", "dependencies"}]} as JSON;
