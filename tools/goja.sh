@@ -8,6 +8,9 @@
 # Needs Go and goja from Debian (golang-go, golang-github-dop251-goja-dev); installs them with
 # apt-get when missing (as root, as CI runs).  Builds offline in GOPATH mode from /usr/share/gocode.
 # Output in build/goja/ (override with INGRESS_GOJA_DIR=DIR).
+# Another goja, e.g. the revision a Manager builds with (Flamenco 3.3-3.9: 81d76064690d): put its source in
+# GOPATH/src/github.com/dop251/goja and set INGRESS_GOJA_GOPATH=GOPATH and a separate INGRESS_GOJA_DIR
+# (newer gojas also need golang-github-go-sourcemap-sourcemap-dev and golang-github-google-pprof-dev).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -38,7 +41,8 @@ exec 9>"$OUT/.lock"
 flock 9
 if [ ! -x "$BIN" ] || [ -n "$(find "$SRC" -newer "$BIN" -name '*.go' 2>/dev/null)" ]; then
   echo "goja.sh: building $BIN" >&2
-  (cd "$SRC" && GO111MODULE=off GOPATH="$GOPATH_DEBIAN" GOCACHE="$OUT/cache" GOFLAGS= \
+  (cd "$SRC" && GO111MODULE=off GOPATH="${INGRESS_GOJA_GOPATH:+$INGRESS_GOJA_GOPATH:}$GOPATH_DEBIAN" \
+     GOCACHE="$OUT/cache" GOFLAGS= \
      go build -o "$BIN.tmp" .)
   mv -f "$BIN.tmp" "$BIN"
 fi

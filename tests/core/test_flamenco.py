@@ -383,8 +383,9 @@ def test_strict_mode_is_enforced(compile_job, tmp_path, code):
     assert res.returncode == 2 and res.stdout == ""
 
 
-@pytest.mark.parametrize("code", ["var b = 10n;", "var x; x ??= 1;", "var y = 0; y ||= 1;", "var n = 1_000;",
-                                  "var s = 'a'.padStart(3, '0');"])
+# refused by the Manager's goja too (checked once against goja 81d76064690d, the one Flamenco 3.3-3.9
+# build with); Debian's older goja refuses more (all of ES2015+), which the script avoids.
+@pytest.mark.parametrize("code", ["var b = 10n;", "var x; x ??= 1;", "var y = 0; y ||= 1;", "var n = 1_000;"])
 def test_goja_refuses_what_node_accepts(goja_harness, tmp_path, code):
     script = _probe(tmp_path, f"function compileJob(job) {{ {code} job.addTask(author.Task('t', 'misc')); }}")
     (tmp_path / "s.json").write_text("{}")
