@@ -1,11 +1,17 @@
-"""Review clips: a motion on the simple-volume body in the mock-up, filmed and written as H.264 MP4.
+"""Review clips: a motion on a review rig in the mock-up, filmed and written as H.264 MP4.
 
-The body is the one the clearance numbers are measured on (core.body.volumes capsules): one cylinder and
-two end spheres per capsule, keyed per clip frame, so any motion (captured, from the library, or
-synthesised) plays without a rig.  The overlay text is Blender's render stamp (the note line,
-set per frame by a frame-change handler while rendering), because viewport overlays do not render
-headless.  Workbench by default; EEVEE and Cycles on request.  Files are written under a temporary
-name and renamed when complete.
+The rig is the manikin's armature (blender.manikin) sized to the motion (its own link lengths), so
+its forward kinematics puts the joints where the motion has them; the motion is one action on it,
+at the motion's own frame rate.  Its parts are the manikin's skin capsules or the clearance volumes
+of core.body.volumes (``ClipSettings.body``).  A motion the rig cannot carry (missing joints, gaps)
+falls back to free capsule objects keyed per frame.  The clip's frame rate is the scene's frame
+step, applied only while rendering; a rate that is not a whole fraction of the motion's (and
+side-by-side clips, which share a frame count) resample the keys instead.  The motion's events and
+its worst-clearance frame are timeline markers; several rigs in one scene show one at a time
+(``show_body``).  The overlay text is Blender's render stamp (the note line, set per frame by a
+frame-change handler while rendering), because viewport overlays do not render headless.
+Workbench by default; EEVEE and Cycles on request (principled materials of the same colours).
+Files are written under a temporary name and renamed when complete.
 
 Side-by-side clips render each motion on the same number of frames (normalised time), put the
 frame pairs together with numpy, and encode the pairs through the sequencer with Blender's FFmpeg.
@@ -14,6 +20,7 @@ frame pairs together with numpy, and encode the pairs through the sequencer with
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import shutil
 import tempfile
@@ -25,27 +32,28 @@ import bpy
 import numpy as np
 
 from ..core.body.skeleton import JOINTS
-from ..core.body.volumes import body_volumes
+from ..core.body.volumes import body_volumes, sole_line
 from ..core.car.clearance import canonical_positions
 from ..core.car.layout import Layout
 from ..core.review import clip as review
+from . import manikin as manikin_scene
 from . import mockup_scene
-from .library import action_fcurves
+from .library import action_fcurves, marker_name
 
 BODY_COLLECTION = "Ingress Review Body"
 TAG_BODY = "ingress_review_body"
+REVIEW_PROP = "ingress_review_markers"
+"""On a body's collection (JSON): its event frames and worst-clearance frame on the scene's timeline."""
+CLIP_PROP = "ingress_clip"
+"""On a review scene: {"step": scene frames per clip frame, "fps": the clip's rate}, used while rendering."""
+WORST_MARKER = "Worst clearance"
 CAMERA_NAME = "Ingress Review Camera"
 LIGHT_NAME = "Ingress Review Sun"
 ENGINES = ("WORKBENCH", "EEVEE", "CYCLES")
 BODIES = ("manikin", "volumes")
 """What plays the motion: the manikin (blender.manikin: an armature with body meshes, the motion
 fitted onto its bones) or the simple volumes clearance is measured on (exactly the joint positions)."""
-BODY_COLOURS = {
-    "centre": (0.86, 0.70, 0.55, 1.0),
-    "l": (0.90, 0.50, 0.30, 1.0),
-    "r": (0.35, 0.60, 0.85, 1.0),
-}
-"""Trunk and head; left limbs warm, right limbs cool, so the two sides read apart."""
+BODY_COLOURS = manikin_scene.SIDE_COLOURS
 
 Progress = Callable[[int, int], None]
 
@@ -96,10 +104,7 @@ class ClipSettings:
 # ------------------------------------------------------------------------------------------------
 
 def _material(key: str) -> bpy.types.Material:
-    name = f"IngressReview.body_{key}"
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    mat.diffuse_color = BODY_COLOURS[key]
-    return mat
+    return manikin_scene._material(f"Ingress Volumes {key}", BODY_COLOURS[key])
 
 
 def _sphere_mesh(radius: float) -> bpy.types.Mesh:
@@ -170,7 +175,7 @@ def key_object(ob: bpy.types.Object, channels: dict[str, np.ndarray], frame_star
     for path in channels:
         ob.keyframe_insert(path, frame=frame_start)
     action = ob.animation_data.action
-    action.name = f"IngressReview.{ob.name}"
+    action.name = ob.name
     for fc in action_fcurves(action):
         values = channels[fc.data_path][:, fc.array_index]
         n = len(values)
@@ -241,6 +246,129 @@ def build_body(scene: bpy.types.Scene, positions: np.ndarray, stature: float, *,
                             "scale": np.stack([np.ones_like(length), length, np.ones_like(length)], 1)},
                        frame_start)
     return coll
+
+
+def _unused_name(name: str, ids) -> str:
+    """``name``, or "name 2", "name 3" ... when another scene already uses it (never ".001")."""
+    k, out = 1, name
+    while ids.get(out) is not None:
+        k += 1
+        out = f"{name} {k}"
+    return out
+
+
+def build_rig(scene: bpy.types.Scene, positions: np.ndarray, stature: float, *,
+              joints: Sequence[str] | None = None, name: str = BODY_COLLECTION, parts: str = "manikin",
+              action_name: str | None = None, frame_start: int = 1) -> bpy.types.Collection:
+    """The review rig of a (F, J, 3) motion (metres, layout frame): the manikin armature sized to the
+    motion, its parts (manikin.PARTS) on its bones, the motion as one action keyed on frames
+    frame_start.. ; in its own collection ``name`` (replacing the scene's body of that name).
+
+    Raises ValueError (RigError, ManikinError) when the motion lacks a joint or has gaps: the
+    caller falls back to build_body."""
+    from ..core.body.manikin import ManikinError
+    from . import rig_writer
+
+    p = canonical_positions(positions, JOINTS if joints is None else joints)
+    if not np.isfinite(p).all():
+        raise ManikinError("the motion has missing joints or gaps: a rig cannot carry it")
+    target = manikin_scene.motion_target(p, stature)
+    remove_body(scene, name)
+    coll = bpy.data.collections.new(_unused_name(name, bpy.data.collections))
+    coll[TAG_BODY] = name
+    scene.collection.children.link(coll)
+    try:
+        ob = manikin_scene.build_manikin(scene, name=_unused_name(name, bpy.data.objects), target=target,
+                                         collection=coll, parts=parts)
+        rig = rig_writer.rig_target(ob, stature)
+        action = rig_writer.write_action(rig, p, _unused_name(action_name or name, bpy.data.actions),
+                                         frame_start=frame_start)
+        _key_soles(ob, action, p, target.stature, frame_start)
+    except Exception:
+        remove_body(scene, name)
+        raise
+    scale = scene.unit_settings.scale_length if scene.unit_settings.scale_length > 0 else 1.0
+    ob.scale = (1.0 / scale,) * 3  # the rig is in metres
+    return coll
+
+
+def _key_soles(ob: bpy.types.Object, action: bpy.types.Action, p: np.ndarray, stature: float,
+               frame_start: int) -> None:
+    """Key a volumes rig's free sole bones (manikin.SOLE_BONES) heel to ball, in the motion's action."""
+    from . import rig_writer
+
+    bag = rig_writer._fcurve_collection(action, ob)
+    frames = frame_start + np.arange(p.shape[0], dtype=np.float32)
+    for s in "lr":
+        bone = manikin_scene.SOLE_BONES[f"foot_{s}"]
+        if bone not in ob.pose.bones:
+            continue
+        heel, ball = sole_line(p[:, JOINTS.index(f"ankle_{s}")], p[:, JOINTS.index(f"toe_{s}")], stature)
+        length = ob.data.bones[bone].length
+        scale = np.linalg.norm(ball - heel, axis=1) / length
+        for prop, values in (("location", heel), ("rotation_quaternion", _y_to(ball - heel)),
+                             ("scale", np.stack([np.ones_like(scale), scale, np.ones_like(scale)], 1))):
+            for i in range(values.shape[1]):
+                fc = rig_writer._new_fcurve(bag, f'pose.bones["{bone}"].{prop}', i, bone)
+                co = np.empty(2 * len(frames), dtype=np.float32)
+                co[0::2], co[1::2] = frames, values[:, i]
+                rig_writer._set_keys(fc, co)
+
+
+def body_names(scene: bpy.types.Scene) -> list[str]:
+    """The review bodies (rigs or capsule sets) of a scene, by name."""
+    return sorted({c[TAG_BODY] for c in scene.collection.children_recursive if c.get(TAG_BODY)})
+
+
+def shown_body(scene: bpy.types.Scene) -> str | None:
+    """The review body that renders (the first, if several do)."""
+    for n in body_names(scene):
+        coll = find_body(scene, n)
+        if not coll.hide_render:
+            return n
+    return None
+
+
+def show_body(scene: bpy.types.Scene, name: str) -> None:
+    """Show one review body of the scene (viewport and render), hide the others, and put its events
+    and worst-clearance frame on the timeline."""
+    coll = find_body(scene, name)
+    if coll is None:
+        raise review.ReviewError(f"scene '{scene.name}' has no review body '{name}'")
+    for other in body_names(scene):
+        c = find_body(scene, other)
+        c.hide_viewport = c.hide_render = other != name
+    set_markers(scene, json.loads(coll.get(REVIEW_PROP, "{}")))
+
+
+def set_markers(scene: bpy.types.Scene, marks: dict) -> None:
+    """Replace the scene's event ("E1 ...") and worst-clearance markers by ``marks``:
+    {"events": {event: scene frame}, "worst": [scene frame, mm]}."""
+    for m in list(scene.timeline_markers):
+        if m.name.startswith(WORST_MARKER) or (m.name[:1] == "E" and m.name[1:2].isdigit()):
+            scene.timeline_markers.remove(m)
+    for event, frame in marks.get("events", {}).items():
+        scene.timeline_markers.new(marker_name(event), frame=int(frame))
+    worst = marks.get("worst")
+    if worst:
+        scene.timeline_markers.new(f"{WORST_MARKER} {worst[1]:.0f} mm", frame=int(worst[0]))
+
+
+def _marks(motion: review.ReviewMotion, first: int, last: int) -> dict:
+    """The motion's events (0-based source frames first..last) and worst clearance, as scene frames."""
+    from ..core.car.clearance import ClearanceError, clearance_table
+
+    events = {e: 1 + int(round(f)) - first for e, f in motion.events.items()
+              if f is not None and first <= f <= last}
+    marks: dict = {"events": events}
+    try:
+        table = clearance_table(motion.positions[first:last + 1], motion.stature, motion.layout,
+                                motion.joints)
+        value, _volume, _part, i = table.worst()
+        marks["worst"] = [1 + i, value * 1000.0]
+    except (ClearanceError, ValueError):
+        pass
+    return marks
 
 
 # ------------------------------------------------------------------------------------------------
@@ -359,31 +487,55 @@ def _image_output(scene: bpy.types.Scene) -> None:
 # set up and render
 # ------------------------------------------------------------------------------------------------
 
+def clip_step(motion_fps: float, clip_fps: float) -> int | None:
+    """Scene frames per clip frame when the clip's rate is a whole fraction of the motion's, else None."""
+    ratio = motion_fps / clip_fps
+    k = round(ratio)
+    return k if k >= 1 and abs(ratio - k) < 1e-6 * ratio else None
+
+
 def setup_review(scene: bpy.types.Scene, motion: review.ReviewMotion, settings: ClipSettings, *,
-                 body_name: str = BODY_COLLECTION) -> list[str]:
-    """Mock-up, body, camera, light and render settings for a clip of ``motion``; the per-frame notes."""
+                 body_name: str = BODY_COLLECTION, action_name: str | None = None) -> list[str]:
+    """Mock-up, body, camera, light, markers and render settings for a clip of ``motion``; the notes
+    of the clip's frames.
+
+    The body is keyed on every motion frame of the range at the motion's rate, and the clip's rate
+    is the frame step used while rendering; with ``settings.frames``, or a clip rate that is not a
+    whole fraction of the motion's, the keys are resampled at the clip's rate instead."""
     settings.check()
-    if settings.frames is not None:
-        times = review.normalised_times(motion.frames, settings.frames, settings.start, settings.end)
+    end = motion.frames - 1 if settings.end is None else settings.end
+    step = None if settings.frames is not None else clip_step(motion.fps, settings.fps)
+    if step is not None:
+        review.normalised_times(motion.frames, 1, settings.start, settings.end)  # checks the range
+        positions = np.asarray(motion.positions[settings.start:end + 1], float)
+        times = np.arange(settings.start, end + 1, step, dtype=float)
+        scene_fps, first = motion.fps, settings.start
     else:
-        times = review.clip_times(motion.frames, motion.fps, settings.fps, settings.start, settings.end)
-    positions = review.resample(motion.positions, times)
-    mockup_scene.build_mockup(scene, motion.layout)
-    build_body(scene, positions, motion.stature, joints=motion.joints, name=body_name)
-    if settings.body == "manikin" and set(JOINTS) <= set(motion.joints):
-        resampled = dataclasses.replace(motion, positions=canonical_positions(positions, motion.joints),
-                                        joints=JOINTS)
-        try:
-            add_manikin(scene, resampled, f"{body_name} manikin")
-        except ValueError:  # RigError, ManikinError: the volumes carry it
-            pass
+        if settings.frames is not None:
+            times = review.normalised_times(motion.frames, settings.frames, settings.start, settings.end)
         else:
-            volumes = find_body(scene, body_name)
-            volumes.hide_viewport = volumes.hide_render = True
+            times = review.clip_times(motion.frames, motion.fps, settings.fps, settings.start, settings.end)
+        positions = review.resample(motion.positions, times)
+        scene_fps, first, step = settings.fps, None, 1
+    mockup_scene.build_mockup(scene, motion.layout)
+    parts = "manikin" if settings.body == "manikin" else "volumes"
+    try:
+        coll = build_rig(scene, positions, motion.stature, joints=motion.joints, name=body_name, parts=parts,
+                         action_name=action_name)
+    except ValueError:  # RigError, ManikinError: free capsules carry it
+        coll = build_body(scene, positions, motion.stature, joints=motion.joints, name=body_name)
+    if first is not None:
+        coll[REVIEW_PROP] = json.dumps(_marks(motion, first, end))
+    else:  # resampled: the events at the nearest clip frame
+        marks = {"events": {e: 1 + int(np.argmin(np.abs(times - f))) for e, f in motion.events.items()
+                            if f is not None and times[0] <= f <= times[-1]}}
+        coll[REVIEW_PROP] = json.dumps(marks)
+    show_body(scene, body_name)
     r = scene.render
     r.resolution_x, r.resolution_y, r.resolution_percentage = settings.width, settings.height, 100
-    r.fps, r.fps_base = int(round(settings.fps)), round(settings.fps) / settings.fps
-    scene.frame_start, scene.frame_end, scene.frame_step = 1, len(times), 1
+    r.fps, r.fps_base = int(round(scene_fps)), round(scene_fps) / scene_fps
+    scene.frame_start, scene.frame_end, scene.frame_step = 1, len(positions), 1
+    scene[CLIP_PROP] = {"step": int(step), "fps": float(settings.fps)}
     joints_pts = positions.reshape(-1, 3)
     joints_pts = joints_pts[np.isfinite(joints_pts).all(1)]
     pad = 0.1 * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])  # body volumes
@@ -404,23 +556,45 @@ def _temp_beside(path: str, suffix: str) -> str:
     return os.path.join(folder, f".{os.path.splitext(name)[0]}.{uuid.uuid4().hex[:8]}{suffix}")
 
 
+def _clip_frames(scene: bpy.types.Scene) -> tuple[int, float | None]:
+    """The scene's frame step while rendering and the clip's rate (None: the scene's own)."""
+    clip = scene.get(CLIP_PROP)
+    if not clip:
+        return 1, None
+    return max(int(clip.get("step", 1)), 1), float(clip["fps"]) if clip.get("fps") else None
+
+
+def rendered_frames(scene: bpy.types.Scene) -> range:
+    """The scene frames a clip of the scene shows (its range at the clip's frame step)."""
+    step, _fps = _clip_frames(scene)
+    return range(scene.frame_start, scene.frame_end + 1, step)
+
+
 def _render_animation(scene: bpy.types.Scene, filepath: str, notes: Sequence[str],
                       progress: Progress | None) -> None:
-    """Render scene.frame_start..frame_end to ``filepath``, stamping notes[frame - 1] on each frame."""
-    total = scene.frame_end - scene.frame_start + 1
+    """Render the clip's frames to ``filepath``, stamping notes[k] on the k-th; the clip's frame step
+    and rate are applied for the render only (the scene keeps the motion's rate)."""
+    step, fps = _clip_frames(scene)
+    frames = rendered_frames(scene)
+    total = len(frames)
 
     def on_frame(sc, *_args) -> None:
         if sc != scene:
             return
-        i = min(max(sc.frame_current - 1, 0), len(notes) - 1)  # notes[0] is frame 1
+        i = min(max((sc.frame_current - sc.frame_start) // step, 0), len(notes) - 1)
         sc.render.stamp_note_text = notes[i] if notes else ""
 
     def on_written(sc, *_args) -> None:
         if sc == scene and progress is not None:
-            progress(sc.frame_current - sc.frame_start + 1, total)
+            progress((sc.frame_current - sc.frame_start) // step + 1, total)
 
-    scene.render.filepath = filepath
-    scene.render.use_file_extension = False
+    r = scene.render
+    kept = (scene.frame_step, r.fps, r.fps_base)
+    scene.frame_step = step
+    if fps is not None:
+        r.fps, r.fps_base = int(round(fps)), round(fps) / fps
+    r.filepath = filepath
+    r.use_file_extension = False
     bpy.app.handlers.frame_change_pre.append(on_frame)
     bpy.app.handlers.render_write.append(on_written)
     try:
@@ -429,6 +603,7 @@ def _render_animation(scene: bpy.types.Scene, filepath: str, notes: Sequence[str
     finally:
         bpy.app.handlers.frame_change_pre.remove(on_frame)
         bpy.app.handlers.render_write.remove(on_written)
+        scene.frame_step, r.fps, r.fps_base = kept
 
 
 def render_clip(scene: bpy.types.Scene, out: str, notes: Sequence[str],
@@ -456,8 +631,7 @@ def render_stills(scene: bpy.types.Scene, folder: str, notes: Sequence[str],
     _image_output(scene)
     _render_animation(scene, os.path.join(folder, "frame_####.png"), notes, progress)
     scene.render.use_file_extension = True
-    frames = range(scene.frame_start, scene.frame_end + 1)
-    paths = [os.path.join(folder, f"frame_{f:04d}.png") for f in frames]
+    paths = [os.path.join(folder, f"frame_{f:04d}.png") for f in rendered_frames(scene)]
     missing = [p for p in paths if not os.path.isfile(p)]
     if missing:
         raise RenderError(f"{missing[0]}: Blender did not write this frame")
@@ -567,31 +741,3 @@ def _remove_scene(scene: bpy.types.Scene) -> None:
             if action is not None and action.users == 0:
                 bpy.data.actions.remove(action)
 
-
-def add_manikin(scene: bpy.types.Scene, motion: review.ReviewMotion, name: str, *, sex: str = "male",
-                percentile: float | None = 50.0) -> bpy.types.Collection:
-    """The manikin (blender.manikin: an armature with body meshes) of the motion's stature, with the
-    motion as its action, in its own collection ``name`` of this scene (issue 10's builder puts
-    every manikin in one shared collection; a review scene shows only its own)."""
-    from . import manikin as manikin_scene
-    from . import rig_writer
-
-    ob = manikin_scene.build_manikin(scene, motion.stature, sex, percentile, name=name)
-    rig = rig_writer.rig_target(ob, motion.stature)
-    rig_writer.write_action(rig, motion.positions, f"{name} motion")
-    coll = bpy.data.collections.get(name) or bpy.data.collections.new(name)
-    coll[TAG_BODY] = name
-    if coll.name not in scene.collection.children:
-        scene.collection.children.link(coll)
-    shared = bpy.data.collections.get(manikin_scene.COLLECTION)
-    for o in [ob, *ob.children]:
-        if shared is not None and o.name in shared.objects:
-            shared.objects.unlink(o)
-        if o.name not in coll.objects:
-            coll.objects.link(o)
-    if shared is not None and len(shared.objects) == 0:
-        if shared.name in scene.collection.children:
-            scene.collection.children.unlink(shared)
-        if shared.users == 0:
-            bpy.data.collections.remove(shared)
-    return coll
