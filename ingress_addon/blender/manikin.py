@@ -26,6 +26,7 @@ from ..core.body.anthropometry import RATIOS
 from ..core.body.manikin import Manikin, link_lengths_of, rest_pose
 from ..core.body.skeleton import JOINTS, LINKS, PARENT
 from ..core.body.volumes import HEAD_CENTRE_FRACTION, body_volumes, sole_line
+from .materials import principled
 
 COLLECTION = "Ingress Manikin"
 OBJECT_NAME = "Ingress Manikin"
@@ -113,28 +114,6 @@ def _collection(scene, name: str = COLLECTION) -> bpy.types.Collection:
     if coll.name not in scene.collection.children:
         scene.collection.children.link(coll)
     return coll
-
-
-def principled(mat: bpy.types.Material, colour: tuple[float, float, float, float],
-               roughness: float = 0.6) -> bpy.types.Material:
-    """Give ``mat`` the Workbench colour and a principled BSDF of the same base colour, so EEVEE and
-    Cycles render the colour Workbench shows (an object colour alone renders grey there)."""
-    mat.diffuse_color = colour
-    mat.roughness = roughness
-    if not getattr(mat, "use_nodes", True):
-        mat.use_nodes = True  # deprecated (always on) from 5.0
-    tree = mat.node_tree
-    if tree is None:
-        return mat
-    bsdf = next((n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"), None)
-    if bsdf is None:
-        bsdf = tree.nodes.new("ShaderNodeBsdfPrincipled")
-        out = next((n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"), None) \
-            or tree.nodes.new("ShaderNodeOutputMaterial")
-        tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    bsdf.inputs["Base Color"].default_value = colour
-    bsdf.inputs["Roughness"].default_value = roughness
-    return mat
 
 
 def _material(name: str = "Ingress Manikin Skin", colour: tuple = SKIN) -> bpy.types.Material:

@@ -13,6 +13,7 @@ import bpy
 
 from ..core.car import mockup as core_mockup
 from ..core.car.layout import Layout, validate
+from .materials import principled
 
 COLLECTION_NAME = "Ingress Mock-up"
 OBJECT_PREFIX = "IngressMockup."
@@ -68,8 +69,7 @@ def _material(name: str, colour: tuple[float, float, float, float]) -> bpy.types
     if mat is None or mat.library is not None:
         mat = bpy.data.materials.new(mat_name)
         mat[TAG_PART] = name
-    mat.diffuse_color = colour
-    return mat
+    return principled(mat, colour)
 
 
 def _fill_mesh(mesh: bpy.types.Mesh, part: core_mockup.Part, scale: float) -> None:
@@ -80,12 +80,14 @@ def _fill_mesh(mesh: bpy.types.Mesh, part: core_mockup.Part, scale: float) -> No
     mesh.update()
 
 
-def build_mockup(scene: bpy.types.Scene, layout: Layout) -> bpy.types.Collection:
+def build_mockup(scene: bpy.types.Scene, layout: Layout, label: str | None = None) -> bpy.types.Collection:
     """Build or update the mock-up of `layout` in `scene`; return its collection.
 
     Positions are in scene units (metres / unit scale), Z up, door plane y = 0, outside -Y.  Each part
     is an object `IngressMockup.<part>` placed at the part's centre with a box mesh around it.  Parts
     are updated in place; parts no longer in the layout are removed; nothing else is touched.
+    ``label`` names a new collection "Mock-up <label>" and its new parts "<label> <part>" (one
+    mock-up per scene in a file of several, without numeric suffixes).
     Raises LayoutError (before changing anything) when the layout is invalid.
     """
     validate(layout)
@@ -94,7 +96,7 @@ def build_mockup(scene: bpy.types.Scene, layout: Layout) -> bpy.types.Collection
 
     collection = find_mockup(scene)
     if collection is None:
-        collection = bpy.data.collections.new(COLLECTION_NAME)
+        collection = bpy.data.collections.new(f"Mock-up {label}" if label else COLLECTION_NAME)
         scene.collection.children.link(collection)
     collection[TAG_COLLECTION] = json.dumps(layout.to_dict(), sort_keys=True)
 
@@ -110,8 +112,9 @@ def build_mockup(scene: bpy.types.Scene, layout: Layout) -> bpy.types.Collection
     for part in parts:
         obj = owned.get(part.name)
         if obj is None or obj.type != "MESH":
-            mesh = bpy.data.meshes.new(OBJECT_PREFIX + part.name)
-            obj = bpy.data.objects.new(OBJECT_PREFIX + part.name, mesh)
+            name = f"{label} {part.name}" if label else OBJECT_PREFIX + part.name
+            mesh = bpy.data.meshes.new(name)
+            obj = bpy.data.objects.new(name, mesh)
             obj[TAG_PART] = part.name
             collection.objects.link(obj)
         elif obj.data.users > 1:

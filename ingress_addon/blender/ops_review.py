@@ -257,6 +257,24 @@ class INGRESS_OT_write_review_report(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class INGRESS_OT_show_review_body(bpy.types.Operator):
+    """Show this motion in the review scene, its events and worst clearance as markers; hide the others"""
+
+    bl_idname = "ingress.show_review_body"
+    bl_label = "Show Motion"
+    bl_options = {"REGISTER", "UNDO"}
+
+    name: StringProperty(name="Motion", description="The review body to show")
+
+    def execute(self, context) -> set:
+        try:
+            review_render.show_body(context.scene, self.name)
+        except ReviewError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
 def summary_lines(scene: Any) -> list[tuple[str, str]]:
     """(text, icon) rows the Review panel shows for the current frame (tested headless)."""
     action = active_action(scene)
@@ -295,7 +313,7 @@ def summary_lines(scene: Any) -> list[tuple[str, str]]:
 
 
 CLASSES = (INGRESS_PG_review, INGRESS_OT_check_clearance, INGRESS_OT_render_review_clip,
-           INGRESS_OT_write_review_report)
+           INGRESS_OT_write_review_report, INGRESS_OT_show_review_body)
 
 
 def register_extra() -> None:

@@ -26,6 +26,13 @@ class INGRESS_PT_review(SubPanel, bpy.types.Panel):
         col.use_property_split = True
         col.use_property_decorate = False
         col.prop(rs, "margin")
+        bodies = ops_review.review_render.body_names(scene)
+        if len(bodies) > 1:  # a review scene with one rig per strategy: one shows at a time
+            shown = ops_review.review_render.shown_body(scene)
+            show = layout.column(align=True)
+            for name in bodies:
+                show.operator("ingress.show_review_body", text=name, depress=name == shown,
+                              icon="HIDE_OFF" if name == shown else "HIDE_ON").name = name
         box = layout.box()
         for text, icon in ops_review.summary_lines(scene):
             box.label(text=text, icon=icon)

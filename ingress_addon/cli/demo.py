@@ -269,12 +269,14 @@ def representatives(bpy, scene, mmap, layouts: list[str]) -> tuple[dict, str, bo
 
 
 def step_representatives(args: argparse.Namespace, out: Path, report: dict) -> None:
-    """The representative motion of each strategy in each layout, one review scene per layout (on the
-    manikin, one collection per strategy, with the simple-volume body hidden beside it; the mock-up;
-    a camera); save the .blend compressed."""
+    """The representative motion of each strategy in each layout, one review scene per layout: the
+    mock-up, one rig per strategy (the manikin sized to the motion, the motion one action on it, at
+    the motion's own rate; the clip rate is the render's frame step), the first strategy shown and
+    its events and worst clearance on the timeline, the others hidden (viewport and render); a
+    camera; save the .blend compressed."""
     names = args.presets or list(core_layout.PRESETS)
     with blender_session() as bpy:
-        from ..blender import render
+        from ..blender import mockup_scene, render
 
         main = bpy.data.scenes[_state["scene"]]
         reps, how, synthesised = representatives(bpy, main, _state["map"], names)
@@ -284,16 +286,15 @@ def step_representatives(args: argparse.Namespace, out: Path, report: dict) -> N
             if not mine:
                 continue
             scene = bpy.data.scenes.new(f"Review {layout}")
-            ends = []
-            for k, (label, rm) in enumerate(sorted(mine.items())):
-                body = f"Review body {layout} {label}"
-                render.setup_review(scene, rm, settings, body_name=body)  # manikin; volumes hidden
+            mockup_scene.build_mockup(scene, next(iter(mine.values())).layout, label=layout)
+            ends, bodies = [], []
+            for label, rm in sorted(mine.items()):
+                body = f"{layout} {label}"
+                render.setup_review(scene, rm, settings, body_name=body, action_name=body)
                 ends.append(scene.frame_end)
-                if k:  # one person at a time: the others are hidden until the user shows them
-                    for coll in (render.find_body(scene, body), render.find_body(scene, f"{body} manikin")):
-                        if coll is not None:
-                            coll.hide_viewport = True
+                bodies.append(body)
             scene.frame_end = max(ends)
+            render.show_body(scene, bodies[0])  # one person at a time: the panel's Body switch shows another
         path = (out / "ingress_demo.blend").resolve()
         save_blend(bpy, path)
     _state["reps"] = reps
