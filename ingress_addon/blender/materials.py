@@ -16,8 +16,8 @@ def principled(mat: bpy.types.Material, colour: tuple[float, float, float, float
     Cycles render the colour Workbench shows (an object colour alone renders grey there)."""
     mat.diffuse_color = colour
     mat.roughness = roughness
-    if not getattr(mat, "use_nodes", True):
-        mat.use_nodes = True  # deprecated (always on) from 5.0
+    if mat.node_tree is None:  # 4.x: no tree until use_nodes (always on, and deprecated, from 5.0)
+        mat.use_nodes = True
     tree = mat.node_tree
     if tree is None:
         return mat

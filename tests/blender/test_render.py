@@ -235,6 +235,14 @@ def test_eevee_and_cycles_on_request(scene, motion, tmp_path):
     (path,) = render.render_stills(scene, str(tmp_path), notes)
     img = render._read_png(path)
     assert img.shape == (18, 32, 4) and float(np.ptp(img[..., :3])) > 0.05  # not a blank frame
-    # principled materials of the Workbench colours: Cycles shows colour, not grey (seat, body)
+    # principled materials of the Workbench colours: Cycles shows colour, not grey (seat, body; on
+    # 5.x a material's default node tree is a grey principled BSDF whatever its viewport colour)
     saturation = img[..., :3].max(-1) - img[..., :3].min(-1)
     assert float(saturation.max()) > 0.15
+    shown = [o for o in scene.objects if o.type == "MESH" and not o.hide_render and o.data.materials]
+    assert len(shown) > 20
+    for ob in shown:
+        mat = ob.data.materials[0]
+        (bsdf,) = [n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED"]
+        np.testing.assert_allclose(tuple(bsdf.inputs["Base Color"].default_value), tuple(mat.diffuse_color),
+                                   atol=1e-6, err_msg=mat.name)
