@@ -92,15 +92,15 @@ def test_demo_is_the_whole_product(tmp_path):
     mmap = map_model.load_map(main)
     assert mmap is not None and mmap.n == 8 and not map_model.stale_reasons(main)
     review = bpy.data.scenes["Review car3_sports"]
-    assert render.find_body(review, "Review body car3_sports A_head_first") is not None
+    assert render.find_body(review, "car3_sports A_head_first") is not None
     assert review.camera is not None and len(mockup_scene.mockup_objects(review)) > 0
     # the representatives are synthesised at the group centres and play on the manikin
     assert report["representatives"]["synthesised"] is True
-    manikin = bpy.data.collections["Review body car3_sports A_head_first manikin"]
+    manikin = bpy.data.collections["car3_sports A_head_first"]
     assert manikin.name in review.collection.children
     (arm,) = [o for o in manikin.objects if o.type == "ARMATURE"]
     assert arm.animation_data.action is not None and len(arm.children) > 0
-    assert "Review body car1_small_wagon A_head_first manikin" not in review.collection.children
+    assert "car1_small_wagon A_head_first" not in review.collection.children
 
 
 def test_demo_names_a_missing_sample_folder(tmp_path):
