@@ -24,8 +24,8 @@ from ..core.review.report import DEFAULT_MARGIN, ReportError, write_report
 from . import library, props
 from . import render as review_render
 
-WORST_MARKER = "Worst clearance"
-"""Timeline marker name prefix at the frame of the closest approach to an obstacle."""
+WORST_MARKER = review_render.WORST_MARKER
+"""Timeline marker name prefix at the frame of the closest approach to an obstacle (review scenes too)."""
 
 ENGINE_ITEMS = [
     ("WORKBENCH", "Workbench", "Fast solid shading on the CPU (default)", 0),

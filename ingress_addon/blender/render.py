@@ -51,8 +51,8 @@ CAMERA_NAME = "Ingress Review Camera"
 LIGHT_NAME = "Ingress Review Sun"
 ENGINES = ("WORKBENCH", "EEVEE", "CYCLES")
 BODIES = ("manikin", "volumes")
-"""What plays the motion: the manikin (blender.manikin: an armature with body meshes, the motion
-fitted onto its bones) or the simple volumes clearance is measured on (exactly the joint positions)."""
+"""The parts of the review rig (one armature sized to the motion, build_rig): the manikin's skin
+capsules, or the simple volumes clearance is measured on (coloured by side)."""
 BODY_COLOURS = manikin_scene.SIDE_COLOURS
 
 Progress = Callable[[int, int], None]
@@ -79,7 +79,7 @@ class ClipSettings:
     frames: int | None = None
     """Exactly this many frames spread over the range (normalised time), instead of ``fps``."""
     body: str = "manikin"
-    """One of BODIES; a motion the manikin cannot carry (missing joints) falls back to the volumes."""
+    """One of BODIES; a motion a rig cannot carry (missing joints, gaps) plays on free capsules."""
     notes: list[str] = field(default_factory=list)
 
     def check(self) -> None:
