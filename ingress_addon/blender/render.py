@@ -203,9 +203,14 @@ def remove_body(scene: bpy.types.Scene, name: str = BODY_COLLECTION) -> None:
         return
     for ob in list(coll.objects):
         action = ob.animation_data.action if ob.animation_data else None
+        data = ob.data
         bpy.data.objects.remove(ob, do_unlink=True)
         if action is not None and action.users == 0:
             bpy.data.actions.remove(action)
+        if isinstance(data, bpy.types.Mesh) and data.users == 0:
+            bpy.data.meshes.remove(data)
+        elif isinstance(data, bpy.types.Armature) and data.users == 0:
+            bpy.data.armatures.remove(data)
     bpy.data.collections.remove(coll)
 
 

@@ -97,6 +97,22 @@ def test_the_manikin_carries_the_motion_by_default(scene, motion):
                                        err_msg=f"{j} frame {k}")
 
 
+def test_setting_up_again_replaces_the_rig(scene, motion):
+    """A second setup of the same body replaces its rig, action and meshes: nothing piles up."""
+    from ingress_addon.blender import render
+
+    s = render.ClipSettings(width=160, height=90, fps=20.0, body="volumes")
+    render.setup_review(scene, motion, s)
+
+    def counts():
+        return len(bpy.data.actions), len(bpy.data.meshes), len(bpy.data.armatures), len(bpy.data.objects)
+
+    first = counts()
+    render.setup_review(scene, motion, dataclasses.replace(s, body="manikin"))
+    assert counts() == first
+    assert render.body_names(scene) == [render.BODY_COLLECTION]
+
+
 def test_a_rate_that_is_no_whole_fraction_resamples(scene, motion):
     """60 Hz at 25 fps has no whole frame step: the keys are resampled at the clip's rate."""
     from ingress_addon.blender import render
