@@ -24,6 +24,7 @@ from typing import Any
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty, StringProperty
 
+from ..core import limits
 from ..core.body.manikin import SEXES, Manikin, ManikinError
 from ..core.car.layout import LayoutError
 from ..core.synthesis import synthesizer as core_synthesis
@@ -61,7 +62,8 @@ class INGRESS_PG_synthesis(bpy.types.PropertyGroup):
             ("ARMATURE", "Armature", "Your own armature (bones named as CMU, Mixamo or the add-on's)", 1)]),
         "armature": PointerProperty(type=bpy.types.Object, name="Armature", poll=_is_armature,
                                     description="The armature the motion is written to"),
-        "stature": FloatProperty(name="Stature", default=1.75, min=0.5, max=2.6, unit="LENGTH",
+        "stature": FloatProperty(name="Stature", default=1.75, min=limits.STATURE.lo,
+                                 max=limits.STATURE.hi, unit="LENGTH",
                                  subtype="DISTANCE", description="Standing height of the manikin (metres)"),
         "use_percentile": BoolProperty(name="From Percentile", default=False,
                                        description="Take the stature from sex and percentile"),

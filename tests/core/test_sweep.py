@@ -57,7 +57,7 @@ def test_parse_values_and_bad_specs():
         core_sweep.parse_values("0.8:x:3", "--grid d")
     with pytest.raises(core_sweep.SweepError, match="'roof_colour' is not a layout length"):
         _spec(grid={"roof_colour": [1.0]})
-    with pytest.raises(core_sweep.SweepError, match="statures"):
+    with pytest.raises(core_sweep.SweepError, match="stature 175"):
         _spec(statures=[175.0])
 
 
@@ -157,7 +157,7 @@ def test_cli_errors_are_one_line(tmp_path):
     res = _cli("--merge", str(tmp_path / "nothing"))
     assert res.returncode == 1 and "no sweep.json" in res.stderr
     res = _cli("--out", str(tmp_path / "y"), "--grid", "d=0.9,1.0", "--strategy", "Z_unknown")
-    assert res.returncode == 1 and "no captured motion of strategy Z_unknown" in res.stderr
+    assert res.returncode == 1 and "--strategy Z_unknown: no captured motion of this strategy" in res.stderr
 
 
 def test_review_writes_the_design_motion_and_its_report(tmp_path, library):

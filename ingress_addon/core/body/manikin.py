@@ -23,6 +23,7 @@ from statistics import NormalDist
 
 import numpy as np
 
+from .. import limits
 from .anthropometry import RATIOS
 from .skeleton import JOINTS, LINKS
 
@@ -31,7 +32,8 @@ STATURE_MEAN_SD = {"female": (1.62, 0.061), "male": (1.75, 0.067)}
 """Adult stature mean and SD (m): the round design values of anthropometry.py (5th woman 1.52, 50th
 1.62; 5th man 1.64, 50th 1.75, 95th 1.86) give these under a normal model."""
 ARM_ABDUCTION_DEG = 10.0
-MIN_STATURE, MAX_STATURE = 0.5, 2.6
+MIN_STATURE, MAX_STATURE = limits.STATURE.lo, limits.STATURE.hi
+"""The stature a manikin may be made with (core.limits.STATURE: an adult, in metres)."""
 
 _IDX = {j: i for i, j in enumerate(JOINTS)}
 
@@ -109,9 +111,9 @@ class Manikin:
         short = [f"{a}-{b}" for (a, b), ln in zip(LINKS, lengths) if ln < 1e-4]
         if short:
             raise ManikinError(f"{self.name}: zero-length link(s) {', '.join(short)}")
-        if not MIN_STATURE <= self.stature <= MAX_STATURE:
+        if not limits.SKELETON_HEIGHT.contains(self.stature):
             raise ManikinError(f"{self.name}: stature {self.stature:g} m is not a person's (expected "
-                               f"{MIN_STATURE}..{MAX_STATURE} m; lengths are in metres)")
+                               f"{limits.SKELETON_HEIGHT.describe()}; lengths are in metres)")
         object.__setattr__(self, "rest", rest)
         object.__setattr__(self, "_lengths", lengths)
 
@@ -123,9 +125,9 @@ class Manikin:
         if stature is None:
             stature = stature_for(sex, 50.0 if percentile is None else percentile)
         stature = float(stature)
-        if not math.isfinite(stature) or not MIN_STATURE <= stature <= MAX_STATURE:
-            raise ManikinError(f"stature {stature!r} m is not a person's (expected {MIN_STATURE}.."
-                               f"{MAX_STATURE} m; lengths are in metres)")
+        if not limits.STATURE.contains(stature):
+            raise ManikinError(f"stature {stature:g} m: expected {limits.STATURE.what} of "
+                               f"{limits.STATURE.describe()} (an adult, in metres)")
         label = name or f"manikin {stature:.2f} m"
         return cls(rest_pose(stature), stature, sex, percentile, label)
 

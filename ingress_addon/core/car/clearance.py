@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import limits
 from ..body.skeleton import JOINTS
 from ..body.volumes import body_volumes, exact_segment_box_distance, part_boxes
 from .layout import Layout
@@ -142,8 +143,8 @@ def clearance_table(positions: np.ndarray, stature: float, layout: Layout,
     positions: (F, J, 3) metres in the layout frame, joints as named by ``joints``; volumes whose
     joints are missing (NaN) are skipped.  parts: a subset of part names (default all measured).
     """
-    if not np.isfinite(stature) or stature <= 0.5 or stature > 2.5:
-        raise ClearanceError(f"stature {stature!r} m: expected 0.5 .. 2.5 m")
+    if not limits.SKELETON_HEIGHT.contains(float(stature)):
+        raise ClearanceError(f"stature {stature!r} m: expected {limits.SKELETON_HEIGHT.describe()}")
     p = canonical_positions(positions, joints)
     boxes = measured_parts(layout)
     if parts is not None:

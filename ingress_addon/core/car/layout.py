@@ -17,6 +17,8 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from ..limits import MAX_HEADLINER, MAX_LENGTH, POSITIVE_LENGTHS
+
 DOOR_SIDES = ("left", "right")
 
 
@@ -92,11 +94,7 @@ class Layout:
         return validate(self)
 
 
-MAX_LENGTH = 10.0
-"""No length of a car door layout reaches 10 m: a bigger value is a unit mistake (mm for m) or junk."""
-
-MAX_HEADLINER = 0.5
-"""A roof more than 0.5 m above the door's upper edge is no car roof (and likely a unit mistake)."""
+# MAX_LENGTH, MAX_HEADLINER, POSITIVE_LENGTHS: the one table of limits (core.limits)
 
 LENGTH_FIELDS = tuple(f.name for f in fields(Layout) if f.type in ("float", float))
 
@@ -112,9 +110,7 @@ def validate(layout: Layout) -> Layout:
         if abs(value) > MAX_LENGTH:
             raise LayoutError(f"layout '{layout.name}': {name} = {value:g} is more than {MAX_LENGTH:g} m "
                               f"(lengths are in metres, not millimetres)")
-    positive = ("d", "sill_height", "sill_width", "door_width", "seat_base_height", "floor_height",
-                "seat_inboard")
-    for name in positive:
+    for name in POSITIVE_LENGTHS:
         if getattr(layout, name) <= 0.0:
             raise LayoutError(
                 f"layout '{layout.name}': {name} must be greater than zero, got {getattr(layout, name)}"

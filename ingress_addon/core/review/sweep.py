@@ -25,16 +25,19 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import json
 import math
 import os
-import uuid
+import zipfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
+from .. import limits
+from ..atomic import replacing, write_bytes
 from ..body.angles import joint_angles
 from ..body.skeleton import JOINTS
 from ..body.volumes import body_volumes
@@ -43,6 +46,7 @@ from ..car.layout import LENGTH_FIELDS, Layout, LayoutError, from_dict, validate
 from ..synthesis.predict import Library, Prediction, Predictor, seat_key
 
 SPEC_FORMAT = "ingress_addon.sweep"
+SPEC_VERSION = 1
 SWEEP_FPS = 12.0
 """Frame rate of the predicted motions a sweep evaluates (the clip is ~4-5 s: ~55 frames, every
 frame through the constraint step and the clearance; the review of a design renders at full rate)."""
@@ -116,16 +120,62 @@ class SweepSpec:
                 raise SweepError(f"grid parameter {name!r} has no values")
             if any(not math.isfinite(v) for v in values):
                 raise SweepError(f"grid parameter {name!r}: values must be finite numbers")
+            if len(values) > limits.GRID_VALUES.hi:
+                raise SweepError(f"grid parameter {name!r}: {len(values)} values, expected "
+                                 f"{limits.GRID_VALUES.describe()}")
+            if len(set(values)) != len(values):
+                raise SweepError(f"grid parameter {name!r}: a value is given twice ({values})")
+            field_limit = limits.layout_field(name)
+            for v in values:
+                if not field_limit.contains(v):
+                    raise SweepError(f"grid parameter {name}={v:g}: expected {field_limit.describe()}")
         if self.grid and self.layouts:
             raise SweepError("give a grid or a list of layouts, not both")
         if not self.strategies:
             raise SweepError("no strategy to sweep")
-        if not self.statures or any(not (0.5 < s < 2.6) for s in self.statures):
-            raise SweepError(f"statures must be in 0.5 .. 2.6 m, got {self.statures}")
-        if self.chunk_size < 1:
-            raise SweepError("chunk size must be at least 1")
+        if not self.statures:
+            raise SweepError("no stature to sweep")
+        for s in self.statures:
+            if not limits.STATURE.contains(s):
+                raise SweepError(f"stature {s:g}: expected {limits.STATURE.what} of "
+                                 f"{limits.STATURE.describe()}")
+        if not limits.CHUNK_SIZE.contains(self.chunk_size):
+            raise SweepError(f"chunk size {self.chunk_size}: expected {limits.CHUNK_SIZE.describe()}")
+        if not limits.MARGIN.contains(self.margin):
+            raise SweepError(f"margin {self.margin:g}: expected {limits.MARGIN.what} of "
+                             f"{limits.MARGIN.describe()} (metres: 0.02 is 20 mm)")
         if not (math.isfinite(self.fps) and self.fps >= 2.0):
             raise SweepError(f"frame rate must be at least 2 fps, got {self.fps}")
+        if self.count > limits.SWEEP_DESIGNS.hi:
+            raise SweepError(f"{self.count} designs: expected {limits.SWEEP_DESIGNS.what} of "
+                             f"{limits.SWEEP_DESIGNS.describe()} (split the grid into several sweeps)")
+        self._check_layouts()
+
+    def _check_layouts(self) -> None:
+        """Every design's layout must be buildable, checked before anything runs or is written.
+
+        core.car.layout.validate's conditions are linear in the lengths, so over a grid (a box of
+        lengths) each holds everywhere when it holds at every corner: 2**parameters layouts."""
+        for lay in self.layouts:
+            try:
+                validate(lay)
+            except LayoutError as exc:
+                raise SweepError(f"layout {lay.name!r}: {exc}") from None
+        try:
+            validate(self.base)
+        except LayoutError as exc:
+            raise SweepError(f"base layout: {exc}") from None
+        if not self.grid:
+            return
+        names = list(self.grid)
+        extremes = [sorted({min(self.grid[n]), max(self.grid[n])}) for n in names]
+        for corner in itertools.product(*extremes):
+            values = dict(zip(names, corner))
+            try:
+                validate(replace(self.base, **values))
+            except LayoutError as exc:
+                shown = ", ".join(f"{n}={v:g}" for n, v in values.items())
+                raise SweepError(f"grid corner {shown}: {exc}") from None
 
     @property
     def layout_count(self) -> int:
@@ -165,7 +215,7 @@ class SweepSpec:
     def to_dict(self) -> dict[str, Any]:
         return {
             "format": SPEC_FORMAT,
-            "version": 1,
+            "version": SPEC_VERSION,
             "base": self.base.to_dict(),
             "grid": {k: [float(v) for v in vals] for k, vals in self.grid.items()},
             "layouts": [lay.to_dict() for lay in self.layouts],
@@ -178,8 +228,11 @@ class SweepSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "sweep spec") -> SweepSpec:
-        if data.get("format") != SPEC_FORMAT:
+        if not isinstance(data, Mapping) or data.get("format") != SPEC_FORMAT:
             raise SweepError(f"{source}: not a sweep spec")
+        if data.get("version") != SPEC_VERSION:
+            raise SweepError(f"{source}: sweep spec version {data.get('version')!r}, this add-on reads "
+                             f"version {SPEC_VERSION}")
         try:
             return cls(
                 base=from_dict(data["base"], source=source),
@@ -193,7 +246,8 @@ class SweepSpec:
             )
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, (SweepError, LayoutError)):
-                raise
+                text = str(exc)
+                raise type(exc)(text if text.startswith(source) else f"{source}: {text}") from None
             raise SweepError(f"{source}: incomplete or broken sweep spec ({exc})") from None
 
 
@@ -287,28 +341,83 @@ def predict_design(predictor: Predictor, design: Design, fps: float = SWEEP_FPS)
                              fps=fps, name=f"design {design.index}")
 
 
+def design_row(design: Design) -> dict[str, Any]:
+    """The design's own columns of its CSV row (what the merge checks against the plan)."""
+    row = {"design": design.index, "strategy": design.strategy, "stature": design.stature}
+    row.update({f: getattr(design.layout, f) for f in DESIGN_COLUMNS if f not in row})
+    return row
+
+
 def evaluate(predictor: Predictor, design: Design, fps: float = SWEEP_FPS) -> dict[str, Any]:
     """One CSV row: the design's values and its predicted-motion summary."""
-    row = {
-        "design": design.index,
-        "strategy": design.strategy,
-        "stature": design.stature,
-        **{f: getattr(design.layout, f) for f in LENGTH_FIELDS},
-    }
+    row = design_row(design)
     row.update(summarise(predict_design(predictor, design, fps)))
     return row
 
 
-def format_row(row: Mapping[str, Any]) -> list[str]:
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else f"{v:.6f}"
+    return str(v)
+
+
+def format_row(row: Mapping[str, Any], columns: Sequence[str] = COLUMNS) -> list[str]:
     """Fixed formatting, so a farm run and a local run give byte-identical CSVs."""
-    out = []
-    for col in COLUMNS:
-        v = row[col]
-        if isinstance(v, float):
-            out.append("nan" if math.isnan(v) else f"{v:.6f}")
-        else:
-            out.append(str(v))
-    return out
+    return [_cell(row[col]) for col in columns]
+
+
+def _number(lo: float, hi: float, *, nan: bool = False, inf: bool = False) -> Callable[[str], str | None]:
+    def check(text: str) -> str | None:
+        try:
+            v = float(text)
+        except ValueError:
+            return "not a number"
+        if math.isnan(v):
+            return None if nan else "nan where a number belongs"
+        if math.isinf(v):
+            return None if inf and v > 0 else "an infinite value"
+        return None if lo <= v <= hi else f"outside {lo:g} .. {hi:g}"
+    return check
+
+
+def _word(text: str) -> str | None:
+    return None if text and text.strip() == text else "empty"
+
+
+RESULT_CHECKS: dict[str, Callable[[str], str | None]] = {
+    "min_clearance_m": _number(-limits.MAX_LENGTH, limits.MAX_LENGTH),
+    "min_clearance_body": _word,
+    "min_clearance_part": _word,
+    "min_clearance_t": _number(0.0, 1.0),
+    "head_clearance_m": _number(-limits.MAX_LENGTH, limits.MAX_LENGTH, inf=True),
+    "peak_trunk_flexion_deg": _number(-180.0, 180.0),
+    "peak_neck_flexion_deg": _number(-180.0, 180.0),
+    "ingress_s": _number(0.0, 600.0),
+    "duration_s": _number(0.0, 600.0),
+    "uncertainty_m": _number(0.0, limits.MAX_LENGTH, nan=True),
+}
+"""What a merged value may be, per result column (a column without a check is taken as written)."""
+
+
+def check_row(spec: SweepSpec, index: int, rec: Sequence[str], where: str) -> None:
+    """Refuse a chunk row that is not design ``index`` of this plan or holds an impossible value.
+
+    The design columns must equal the plan's design exactly (as written by format_row), which
+    catches a duplicated, missing or renumbered row and a chunk from another plan."""
+    if len(rec) != len(COLUMNS):
+        raise SweepError(f"{where}: {len(rec)} fields, expected {len(COLUMNS)}")
+    if rec[0] != str(index):
+        raise SweepError(f"{where}: design {rec[0]!r} where the plan has design {index} "
+                         "(a row duplicated, missing or renumbered)")
+    expected = format_row(design_row(spec.design(index)), DESIGN_COLUMNS)
+    for col, got, want in zip(DESIGN_COLUMNS, rec, expected):
+        if got != want:
+            raise SweepError(f"{where}: {col} is {got!r}, the plan's design {index} has {want} "
+                             "(a chunk of another sweep, or edited)")
+    for col, got in zip(COLUMNS, rec):
+        problem = RESULT_CHECKS[col](got) if col in RESULT_CHECKS else None
+        if problem:
+            raise SweepError(f"{where}: {col} {got!r}: {problem}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -328,44 +437,57 @@ def chunk_path(out_dir: str, chunk: int) -> str:
     return os.path.join(out_dir, "chunks", f"chunk_{chunk:05d}.csv")
 
 
-def _atomic_write(path: str, data: bytes) -> None:
-    folder, name = os.path.split(path)
-    tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:10]}.tmp")
-    try:
-        with open(tmp, "xb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+def has_results(out_dir: str) -> bool:
+    """Whether a sweep folder holds finished work (a chunk or the merged CSV) a new plan would orphan."""
+    chunks = os.path.join(out_dir, "chunks")
+    done = os.path.isdir(chunks) and any(n.endswith(".csv") for n in os.listdir(chunks))
+    return done or os.path.exists(os.path.join(out_dir, "sweep.csv"))
 
 
 def plan(spec: SweepSpec, library: Library, out_dir: str) -> None:
-    """Write the spec and the predictor into ``out_dir`` (once; a different spec there is refused)."""
-    os.makedirs(os.path.join(out_dir, "chunks"), exist_ok=True)
+    """Write the spec and the predictor into ``out_dir`` (once; a different spec there is refused).
+
+    Everything is checked before the folder is touched (the spec on construction, the strategies
+    here), so a refused plan leaves no folder behind; a folder whose plan has no results yet (a
+    plan-only run, or a failed one) is re-planned by the corrected command."""
+    known = sorted({lab for lab in library.labels if lab})
+    missing = sorted(set(spec.strategies) - set(known))
+    if missing:
+        raise SweepError(f"--strategy {', '.join(missing)}: no captured motion of this strategy "
+                         f"(known: {', '.join(known) or 'none'})")
     text = json.dumps(spec.to_dict(), indent=1, sort_keys=True) + "\n"
     if os.path.exists(spec_path(out_dir)):
-        old = load_spec(out_dir)
-        if old.to_dict() != spec.to_dict():
-            raise SweepError(
-                f"{out_dir}: holds another sweep (sweep.json differs); use a new folder or " "remove it"
-            )
-    else:
-        _atomic_write(spec_path(out_dir), text.encode())
-    if not os.path.exists(predictor_path(out_dir)):
-        predictor = Predictor(library)
-        predictor.kernel(True)  # fitted once here, so every worker uses the same one
-        missing = sorted(set(spec.strategies) - set(predictor.strategies))
-        if missing:
-            raise SweepError(
-                f"no captured motion of strategy {', '.join(missing)} "
-                f"(known: {', '.join(predictor.strategies)})"
-            )
-        tmp = predictor_path(out_dir) + f".{uuid.uuid4().hex[:8]}.tmp"
-        with open(tmp, "wb") as fh:
-            save_predictor(predictor, fh)
-        os.replace(tmp, predictor_path(out_dir))
+        try:
+            same = load_spec(out_dir).to_dict() == spec.to_dict()
+        except SweepError:
+            same = False
+        if not same:
+            if has_results(out_dir):
+                raise SweepError(f"{out_dir}: holds another sweep with results (sweep.json differs); "
+                                 "use a new folder or remove it")
+            os.unlink(spec_path(out_dir))  # a plan without results: the corrected one replaces it
+            if os.path.exists(predictor_path(out_dir)):
+                os.unlink(predictor_path(out_dir))
+    created = not os.path.isdir(out_dir)
+    try:
+        os.makedirs(os.path.join(out_dir, "chunks"), exist_ok=True)
+        if not os.path.exists(predictor_path(out_dir)):
+            predictor = Predictor(library)
+            predictor.kernel(True)  # fitted once here, so every worker uses the same one
+            buf = io.BytesIO()
+            save_predictor(predictor, buf)
+            write_bytes(predictor_path(out_dir), buf.getvalue())
+        if not os.path.exists(spec_path(out_dir)):
+            write_bytes(spec_path(out_dir), text.encode())  # last: a folder with sweep.json is planned
+    except BaseException:
+        if created:  # only what this call made: the folder did not exist before
+            for path in (spec_path(out_dir), predictor_path(out_dir)):
+                if os.path.exists(path):
+                    os.unlink(path)
+            for folder in (os.path.join(out_dir, "chunks"), out_dir):
+                if os.path.isdir(folder) and not os.listdir(folder):
+                    os.rmdir(folder)
+        raise
 
 
 def save_predictor(predictor: Predictor, fh) -> None:
@@ -378,14 +500,17 @@ def save_predictor(predictor: Predictor, fh) -> None:
 def load_predictor(path: str) -> Predictor:
     from ..synthesis.predict import LayoutKernel
 
-    name = os.path.basename(path)
     try:
         with np.load(path, allow_pickle=False) as z:
             lib_bytes = z["library"].tobytes()
             kernels = json.loads(str(z["kernels"]))
-    except (OSError, KeyError, ValueError) as exc:
-        raise SweepError(f"{name}: not a saved sweep predictor ({exc})") from None
-    lib = Library.load(io.BytesIO(lib_bytes))
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise SweepError(f"{path}: not a saved sweep predictor ({' '.join(str(exc).split())[:80]}); "
+                         "plan the sweep again in a new folder") from None
+    try:
+        lib = Library.load(io.BytesIO(lib_bytes))
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise SweepError(f"{path}: not a saved sweep predictor ({exc})") from None
     return Predictor(lib, {k: LayoutKernel(*v) for k, v in kernels.items()})
 
 
@@ -412,7 +537,7 @@ def run_chunk(spec: SweepSpec, predictor: Predictor, out_dir: str, chunk: int) -
         rows[d.index] = format_row(evaluate(predictor, d, spec.fps))
     for i in rng:
         writer.writerow(rows[i])
-    _atomic_write(chunk_path(out_dir, chunk), buf.getvalue().encode())
+    write_bytes(chunk_path(out_dir, chunk), buf.getvalue().encode())
     return len(rng)
 
 
@@ -501,6 +626,8 @@ def merge(
         raise SweepError(f"{out_dir}: {len(missing)} of {spec.chunks} chunks not done yet ({shown})")
     grids = []
     for p, q in heatmaps:
+        if p == q:
+            raise SweepError(f"heat map over {p} x {q}: expected two different grid parameters")
         for name in (p, q):
             if name not in spec.grid:
                 raise SweepError(
@@ -512,32 +639,26 @@ def merge(
                 raise SweepError(f"heat map metric {metric!r}: expected one of {', '.join(HEATMAP_METRICS)}")
             grids.append(HeatGrid(metric, p, q, spec.grid[p], spec.grid[q]))
     out = os.path.join(out_dir, "sweep.csv")
-    tmp = out + f".{uuid.uuid4().hex[:8]}.tmp"
-    rows = 0
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            writer = csv.writer(fh, lineterminator="\n")
-            writer.writerow(COLUMNS)
-            for k in range(spec.chunks):
-                with open(chunk_path(out_dir, k), encoding="utf-8", newline="") as chunk:
-                    for rec in csv.reader(chunk):
-                        if len(rec) != len(COLUMNS):
-                            raise SweepError(
-                                f"{chunk_path(out_dir, k)}: a row with {len(rec)} fields, "
-                                f"expected {len(COLUMNS)}"
-                            )
-                        rows += 1
-                        writer.writerow(rec)
-                        if grids:
-                            values = dict(zip(COLUMNS, rec))
-                            for g in grids:
-                                g.add(float(values[g.p]), float(values[g.q]), float(values[g.metric]))
-        if rows != spec.count:
-            raise SweepError(f"{out_dir}: the chunks hold {rows} designs, the sweep has {spec.count}")
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with replacing(out) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(COLUMNS)
+        for k in range(spec.chunks):
+            path, expected = chunk_path(out_dir, k), spec.chunk_range(k)
+            try:
+                with open(path, encoding="utf-8", newline="") as chunk:
+                    recs = list(csv.reader(chunk))
+            except (UnicodeDecodeError, csv.Error) as exc:
+                raise SweepError(f"{path}: not a chunk CSV ({exc})") from None
+            if len(recs) != len(expected):
+                raise SweepError(f"{path}: {len(recs)} rows, the plan has {len(expected)} designs in "
+                                 f"chunk {k}")
+            for row_no, (index, rec) in enumerate(zip(expected, recs), 1):
+                check_row(spec, index, rec, f"{path} row {row_no}")
+                writer.writerow(rec)
+                if grids:
+                    values = dict(zip(COLUMNS, rec))
+                    for g in grids:
+                        g.add(float(values[g.p]), float(values[g.q]), float(values[g.metric]))
     pngs = []
     for g in grids:
         path = os.path.join(out_dir, f"heatmap_{g.metric}_{g.p}_{g.q}.png")

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import limits
 from ..body.manikin import Manikin
 from ..body.skeleton import EVENTS, JOINTS, LINKS, Motion
 from ..car.layout import LENGTH_FIELDS, Layout, validate
@@ -628,9 +629,9 @@ class Predictor:
             raise PredictionError(f"no captured motion to predict from{' for ' + what if what else ''}")
         if target is not None:
             stature = target.stature
-        if stature is not None and not (isinstance(stature, (int, float)) and math.isfinite(stature)
-                                        and 0.5 < stature < 2.6):
-            raise PredictionError(f"stature {stature!r} m is not a plausible human stature (0.5 .. 2.6 m)")
+        if stature is not None and not limits.STATURE.contains(stature):
+            raise PredictionError(f"stature {stature!r} m: expected {limits.STATURE.what} of "
+                                  f"{limits.STATURE.describe()}")
         body = target if target is not None else self.target_for(rows, subject, stature)
         stature = float(body.stature) if stature is None else float(stature)
         mixed = not subject
