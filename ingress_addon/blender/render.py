@@ -17,13 +17,13 @@ import dataclasses
 import os
 import shutil
 import tempfile
-import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
 
+from ..core.atomic import replacing
 from ..core.body.skeleton import JOINTS
 from ..core.body.volumes import body_volumes
 from ..core.car.clearance import canonical_positions
@@ -399,11 +399,6 @@ def setup_review(scene: bpy.types.Scene, motion: review.ReviewMotion, settings: 
     return notes
 
 
-def _temp_beside(path: str, suffix: str) -> str:
-    folder, name = os.path.split(os.path.abspath(path))
-    return os.path.join(folder, f".{os.path.splitext(name)[0]}.{uuid.uuid4().hex[:8]}{suffix}")
-
-
 def _render_animation(scene: bpy.types.Scene, filepath: str, notes: Sequence[str],
                       progress: Progress | None) -> None:
     """Render scene.frame_start..frame_end to ``filepath``, stamping notes[frame - 1] on each frame."""
@@ -437,16 +432,11 @@ def render_clip(scene: bpy.types.Scene, out: str, notes: Sequence[str],
     if not bpy.app.build_options.codec_ffmpeg:
         raise RenderError(f"{out}: this Blender has no FFmpeg, so it cannot write MP4")
     out = os.path.abspath(out)
-    tmp = _temp_beside(out, ".mp4")
     _video_output(scene)
-    try:
+    with replacing(out, ".mp4") as tmp:  # the one atomic write (core.atomic)
         _render_animation(scene, tmp, notes, progress)
         if not os.path.isfile(tmp) or os.path.getsize(tmp) == 0:
             raise RenderError(f"{out}: Blender wrote no video")
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return out
 
 

@@ -10,9 +10,11 @@ Each sub-command is a module `ingress_addon.cli.<name>` (imported only when that
 LayoutError, OSError, ValueError) with a message that names the file and the problem; main() prints
 every error, bad options included, as one line on stderr,
 
-    ingress_addon <command>: error: <file>: <problem>
+    ingress_addon <command>: error: <file or option>: <problem>
 
-and returns 1 (2 for usage errors).  Set INGRESS_DEBUG=1 to see the traceback instead.
+and returns 1 (2 for usage errors).  Warnings have the same form (``warning`` for ``error``), on
+stderr too, through warn(); both start on a line of their own when a progress line is open.
+Set INGRESS_DEBUG=1 to see the traceback instead.
 To add a command: add its name and one-line help to COMMANDS (one line each, so that the helpers'
 additions merge) and write the module.
 """
@@ -58,9 +60,24 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def error_line(command: str | None, text: str) -> str:
-    """The one error format: `ingress_addon <command>: error: <text>`."""
-    return f"{NAME}{' ' + command if command else ''}: error: {text}"
+def error_line(command: str | None, text: str, kind: str = "error") -> str:
+    """The one error format: `ingress_addon <command>: error: <text>` (``kind`` "warning" for warnings)."""
+    return f"{NAME}{' ' + command if command else ''}: {kind}: {' '.join(str(text).split())}"
+
+
+def warn(command: str | None, text: str) -> None:
+    """Print a warning in the one format on stderr, on its own line."""
+    from ._progress import end_open_lines
+
+    end_open_lines()
+    print(error_line(command, text, "warning"), file=sys.stderr, flush=True)
+
+
+def _print_error(command: str | None, text: str) -> None:
+    from ._progress import end_open_lines
+
+    end_open_lines()
+    print(error_line(command, text), file=sys.stderr, flush=True)
 
 
 def _command_module(name: str):
@@ -114,16 +131,15 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     try:
         parser, module = build_parser(known, prog)
     except Exception as exc:  # a command module failed to import
-        print(error_line(known, _format_error(exc)), file=sys.stderr)
+        _print_error(known, _format_error(exc))
         return 1
     if known and module is None:
-        print(error_line(known, f"'{known}' is not available yet (module {__name__}.{known} is not written)"),
-              file=sys.stderr)
+        _print_error(known, f"'{known}' is not available yet (module {__name__}.{known} is not written)")
         return 2
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        print(error_line(known, " ".join(str(exc).split())), file=sys.stderr)
+        _print_error(known, " ".join(str(exc).split()))
         return 2
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else 0
@@ -132,12 +148,12 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
             require_blender(f"'{known}'")
         return int(module.run(args) or 0)
     except KeyboardInterrupt:
-        print(error_line(known, "interrupted"), file=sys.stderr)
+        _print_error(known, "interrupted")
         return 130
     except Exception as exc:
         if os.environ.get("INGRESS_DEBUG"):
             raise
-        print(error_line(known, _format_error(exc)), file=sys.stderr)
+        _print_error(known, _format_error(exc))
         return 1
 
 

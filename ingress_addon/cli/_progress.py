@@ -15,6 +15,15 @@ import time
 from collections.abc import Iterator
 from typing import TextIO
 
+_OPEN: list = []
+"""Progress lines written without their newline yet (an error or warning ends them first)."""
+
+
+def end_open_lines() -> None:
+    """End every open progress line, so that the next message starts on a line of its own."""
+    for line in list(_OPEN):
+        line.close()
+
 
 class ProgressLine:
     """Callable (done, total) that prints "<label>: 40/150 (27%) 3.1 s"."""
@@ -35,7 +44,7 @@ class ProgressLine:
         text = f"{self.label}: {done}/{total} ({100 * done // total}%) {seconds:.1f} s"
         if self._tty:
             self.stream.write("\r" + text + ("\n" if done >= total else ""))
-            self._open = done < total
+            self._set_open(done < total)
         else:
             quarter = 4 * done // total
             if quarter == self._last_tenth:
@@ -44,11 +53,18 @@ class ProgressLine:
             self.stream.write(text + "\n")
         self.stream.flush()
 
+    def _set_open(self, is_open: bool) -> None:
+        self._open = is_open
+        if is_open and self not in _OPEN:
+            _OPEN.append(self)
+        elif not is_open and self in _OPEN:
+            _OPEN.remove(self)
+
     def close(self) -> None:
         if self._open:
             self.stream.write("\n")
             self.stream.flush()
-            self._open = False
+            self._set_open(False)
 
 
 @contextlib.contextmanager

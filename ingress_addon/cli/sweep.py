@@ -11,7 +11,10 @@
 Pure Python (numpy/scipy).  A plain run plans, runs every unfinished chunk with --jobs processes
 (progress on stderr) and merges; run it again after an interrupt and only unfinished chunks are done.
 A folder that already holds a plan is reused as planned (its sweep.json wins; differing options are
-refused).  Folder layout: core/review/sweep.py.
+refused once it has results, and replace a plan that has none).  Every value is checked against
+core.limits before the folder is made, so a refused plan leaves nothing behind.  The design count
+and an estimated time are printed before the work starts; a sweep of more than
+core.limits.SWEEP_CONFIRM designs runs only with --yes.  Folder layout: core/review/sweep.py.
 """
 
 from __future__ import annotations
@@ -21,9 +24,11 @@ import os
 import sys
 import time
 
+from ..core import limits
 from ..core.car import layout as core_layout
 from ..core.review import sweep as core_sweep
 from . import CliError
+from ._progress import ProgressLine
 
 DEFAULT_MOTIONS = os.path.join(
     os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "sample_data", "clips"
@@ -102,46 +107,90 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--clip", action="store_true", help="with --review: render the review clip too "
                         "(needs Blender)")
-    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--yes", action="store_true",
+                        help=f"run a sweep of more than {limits.SWEEP_CONFIRM} designs (hours of work)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line and no estimate")
 
 
 def _spec(args: argparse.Namespace, strategies: list[str]) -> core_sweep.SweepSpec:
-    import json
-
     if args.base.endswith(".json"):
-        try:
-            with open(args.base, encoding="utf-8") as fh:
-                base = core_layout.from_dict(json.load(fh), source=args.base)
-        except (OSError, ValueError) as exc:
-            raise CliError(f"{args.base}: {exc}") from None
+        base = _layout_file(args.base)
     else:
-        base = core_layout.preset(args.base)
+        try:
+            base = core_layout.preset(args.base)
+        except core_layout.LayoutError as exc:
+            raise CliError(f"--base: {exc}") from None
     grid: dict[str, list[float]] = {}
     for item in args.grid:
         name, sep, values = item.partition("=")
+        name = name.strip()
         if not sep:
             raise CliError(f"--grid {item!r}: expected PARAM=VALUES, e.g. d=0.80:1.10:7")
-        grid[name.strip()] = core_sweep.parse_values(values, f"--grid {name}")
+        if name in grid:
+            raise CliError(f"--grid {item!r}: {name} is given twice")
+        grid[name] = core_sweep.parse_values(values, f"--grid {name}")
     layouts = []
     if args.layouts:
-        try:
-            with open(args.layouts, encoding="utf-8") as fh:
-                records = json.load(fh)
-            layouts = [
-                core_layout.from_dict({**base.to_dict(), **rec}, source=args.layouts) for rec in records
-            ]
-        except (OSError, ValueError, TypeError) as exc:
-            raise CliError(f"{args.layouts}: {exc}") from None
+        records = _json_file(args.layouts)
+        if not isinstance(records, list) or not all(isinstance(r, dict) for r in records):
+            raise CliError(f"{args.layouts}: expected a JSON list of layout records "
+                           f"(objects), got {_json_kind(records)}")
+        if not records:
+            raise CliError(f"{args.layouts}: the list of layouts is empty")
+        for k, rec in enumerate(records):
+            try:
+                layouts.append(core_layout.from_dict({**base.to_dict(), **rec},
+                                                     source=f"{args.layouts} layout {k}"))
+            except core_layout.LayoutError as exc:
+                raise CliError(str(exc)) from None
     statures = core_sweep.parse_values(args.stature, "--stature")
-    return core_sweep.SweepSpec(
-        base=base,
-        grid=grid,
-        layouts=layouts,
-        strategies=strategies,
-        statures=statures,
-        chunk_size=args.chunk_size,
-        margin=args.margin,
-    )
+    if not statures:
+        raise CliError(f"--stature {args.stature!r}: no stature given")
+    for s in statures:
+        limits.STATURE.check(s, "--stature")
+    limits.MARGIN.check(args.margin, "--margin", unit="m (metres: 0.02 is 20 mm)")
+    limits.CHUNK_SIZE.check(args.chunk_size, "--chunk-size")
+    try:
+        return core_sweep.SweepSpec(
+            base=base,
+            grid=grid,
+            layouts=layouts,
+            strategies=strategies,
+            statures=statures,
+            chunk_size=args.chunk_size,
+            margin=args.margin,
+        )
+    except core_sweep.SweepError as exc:
+        raise CliError(f"{'--layouts ' + args.layouts if args.layouts else '--grid'}: {exc}") from None
+
+
+def _json_kind(value: object) -> str:
+    kinds = {dict: "an object", list: "a list", str: "a string", bool: "true/false", type(None): "null"}
+    return kinds.get(type(value), "a number")
+
+
+def _json_file(path: str):
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except FileNotFoundError:
+        raise CliError(f"{path}: no such file") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CliError(f"{path}: not valid JSON ({getattr(exc, 'msg', exc)})") from None
+    except OSError as exc:
+        raise CliError(f"{path}: {exc.strerror or exc}") from None
+
+
+def _layout_file(path: str) -> core_layout.Layout:
+    record = _json_file(path)
+    if not isinstance(record, dict):
+        raise CliError(f"{path}: expected a layout record (a JSON object), got {_json_kind(record)}")
+    try:
+        return core_layout.from_dict(record, source=path)
+    except core_layout.LayoutError as exc:
+        raise CliError(str(exc)) from None
 
 
 def _heatmaps(args: argparse.Namespace, spec: core_sweep.SweepSpec) -> list[tuple[str, str]]:
@@ -151,31 +200,55 @@ def _heatmaps(args: argparse.Namespace, spec: core_sweep.SweepSpec) -> list[tupl
             parts = [p.strip() for p in item.split(",")]
             if len(parts) != 2:
                 raise CliError(f"--heatmap {item!r}: expected two grid parameters, e.g. d,s")
+            if parts[0] == parts[1]:
+                raise CliError(f"--heatmap {item!r}: expected two different grid parameters")
+            if any(p not in spec.grid for p in parts):
+                raise CliError(f"--heatmap {item!r}: the sweep's grid parameters are "
+                               f"{', '.join(spec.grid) or 'none (a list of layouts)'}")
             out.append((parts[0], parts[1]))
         return out
     names = list(spec.grid)
     return [(names[0], names[1])] if len(names) >= 2 else []
 
 
-def _progress(quiet: bool):
-    start = time.perf_counter()
-    first: list[int] = []
+class _SweepProgress(ProgressLine):
+    """"sweep: 3/9 chunks, 300/900 designs, 410 designs/min" on stderr, rewritten in place on a
+    terminal (an error or warning ends it first: cli._progress.end_open_lines)."""
 
-    def show(chunks_done: int, chunks: int, done: int, total: int) -> None:
-        if quiet:
+    def __init__(self, quiet: bool) -> None:
+        super().__init__("sweep", sys.stderr, quiet)
+        self._first: int | None = None
+
+    def show(self, chunks_done: int, chunks: int, done: int, total: int) -> None:
+        if self.quiet:
             return
-        if not first:
-            first.append(done)
-        rate = (done - first[0]) / max(time.perf_counter() - start, 1e-9) * 60.0
-        end = "\n" if chunks_done == chunks else ""
-        print(
-            f"\rsweep: {chunks_done}/{chunks} chunks, {done}/{total} designs, {rate:.0f} designs/min",
-            end=end,
-            file=sys.stderr,
-            flush=True,
-        )
+        if self._first is None:
+            self._first = done
+        rate = (done - self._first) / max(time.perf_counter() - self.start, 1e-9) * 60.0
+        text = f"sweep: {chunks_done}/{chunks} chunks, {done}/{total} designs, {rate:.0f} designs/min"
+        if self._tty:
+            self.stream.write("\r" + text + ("\n" if chunks_done >= chunks else ""))
+            self._set_open(chunks_done < chunks)
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
 
-    return show
+
+def _progress(quiet: bool):
+    return _SweepProgress(quiet).show
+
+
+def _announce(args: argparse.Namespace, spec: core_sweep.SweepSpec, out: str, running: bool) -> None:
+    """The design count and an estimated time, before any work; a big sweep needs --yes."""
+    seconds = limits.estimate_seconds(spec.count, args.jobs)
+    jobs = f"{args.jobs} job{'s' if args.jobs > 1 else ''}"
+    if running and spec.count > limits.SWEEP_CONFIRM and not args.yes:
+        raise CliError(f"--yes: {spec.count} designs would take about {limits.format_duration(seconds)} "
+                       f"with {jobs}; give --yes to start a sweep of more than {limits.SWEEP_CONFIRM} "
+                       "designs, or sweep a smaller grid")
+    if not args.quiet:
+        print(f"sweep: {spec.count} designs in {spec.chunks} chunks of {spec.chunk_size} in {out}, "
+              f"about {limits.format_duration(seconds)} with {jobs}", flush=True)
 
 
 def _plan(args: argparse.Namespace, out: str) -> core_sweep.SweepSpec:
@@ -183,13 +256,18 @@ def _plan(args: argparse.Namespace, out: str) -> core_sweep.SweepSpec:
     from ..core.synthesis.predict import Library, PredictionError, load_captured
 
     if os.path.exists(core_sweep.spec_path(out)) and not (args.grid or args.layouts):
-        return core_sweep.load_spec(out)
+        spec = core_sweep.load_spec(out)
+        _announce(args, spec, out, not args.plan_only)
+        return spec
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise CliError(f"--out {out}: is a file, expected a folder for the sweep")
     try:
         library = Library.from_captured(load_captured(args.motions or [DEFAULT_MOTIONS]))
     except (CaptureError, PredictionError) as exc:
         raise CliError(str(exc)) from None
     strategies = args.strategy or sorted({lab for lab in library.labels if lab})
     spec = _spec(args, strategies)
+    _announce(args, spec, out, not args.plan_only)
     core_sweep.plan(spec, library, out)
     return spec
 
@@ -217,8 +295,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     spec = _plan(args, out)
     if args.plan_only:
-        print(f"sweep: planned {spec.count} designs in {spec.chunks} chunks of {spec.chunk_size} in {out}")
-        return 0
+        return 0  # the count and estimate are printed before planning (_announce)
     core_sweep.run_local(out, jobs=args.jobs, progress=_progress(args.quiet))
     csv_path, pngs = core_sweep.merge(out, args.metric or ["head_clearance_m"], _heatmaps(args, spec))
     if not args.quiet:

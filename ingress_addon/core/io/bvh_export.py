@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import bvh_sidecar, write_all
 from ..body.anthropometry import RATIOS
 from ..body.manikin import Manikin
 from ..body.pose_fit import segment_rotations
@@ -124,15 +125,14 @@ def bvh_text(positions: np.ndarray, fps: float, target: Manikin) -> str:
 
 def write_bvh(path: str | os.PathLike, positions: np.ndarray, fps: float, target: Manikin,
               sidecar: dict[str, Any] | None = None) -> str:
-    """Write the BVH (and ``<stem>.json`` when a sidecar is given); returns the BVH path."""
+    """Write the BVH (and ``<stem>.json`` when a sidecar is given) as one atomic pair
+    (core.atomic.write_all: both whole or neither); returns the BVH path."""
     path = os.fspath(path)
-    text = bvh_text(positions, fps, target)
-    with open(path, "w", encoding="ascii") as fh:
-        fh.write(text)
+    targets = [(path, bvh_text(positions, fps, target).encode("ascii"))]
     if sidecar is not None:
-        with open(os.path.splitext(path)[0] + ".json", "w", encoding="utf-8") as fh:
-            json.dump(sidecar, fh, indent=1, default=_json_default)
-            fh.write("\n")
+        text = json.dumps(sidecar, indent=1, default=_json_default) + "\n"
+        targets.append((bvh_sidecar(path), text.encode("utf-8")))
+    write_all(targets)
     return path
 
 

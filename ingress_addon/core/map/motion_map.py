@@ -503,6 +503,14 @@ class MotionMap:
             raise ValueError("saved motion map: per-motion lists do not match the model's size")
         if mean.shape != (model.train.shape[1],) or not scale > 0.0 or model.latent_dim != 2:
             raise ValueError("saved motion map: inconsistent feature scaling or latent size")
+        for what, values in (("latent point", model.latent), ("training feature", model.train),
+                             ("feature mean", mean), ("feature scale", [scale])):
+            rows = np.asarray(values, dtype=float).reshape(len(values), -1)
+            bad = np.flatnonzero(~np.isfinite(rows).all(axis=1))
+            if bad.size:
+                who = f" of {ids[bad[0]]}" if what in ("latent point", "training feature") else ""
+                raise ValueError(f"saved motion map: a {what}{who} is not a finite number (NaN or "
+                                 "infinite); the file is damaged, train the map again")
         return cls(model=model, ids=ids, labels=labels, layouts=layouts, stamps=stamps,
                    feature_mean=mean, feature_scale=scale, seed=int(data.get("seed", 0)),
                    max_iters=int(data.get("max_iters", DEFAULT_MAX_ITERS)),

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import os
 import struct
-import uuid
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -436,18 +435,9 @@ def encode_png(rgba: np.ndarray) -> bytes:
 
 def write_png(path: str | os.PathLike, rgba: np.ndarray) -> None:
     """Write ``encode_png(rgba)`` to ``path`` atomically (a temporary file, then a rename)."""
-    data = encode_png(rgba)
-    path = os.fspath(path)
-    folder, name = os.path.split(os.path.abspath(path))
-    tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:10]}.tmp")
-    try:
-        with open(tmp, "xb") as fh:  # the usual permissions, unlike mkstemp's 0600
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from ..atomic import write_bytes
+
+    write_bytes(path, encode_png(rgba))
 
 
 # --------------------------------------------------------------------------------------------
