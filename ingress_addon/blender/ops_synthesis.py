@@ -69,7 +69,8 @@ class INGRESS_PG_synthesis(bpy.types.PropertyGroup):
                                        description="Take the stature from sex and percentile"),
         "sex": EnumProperty(name="Sex", items=[(s, s.title(), f"{s.title()} stature distribution", i)
                                                for i, s in enumerate(SEXES)], default="male"),
-        "percentile": FloatProperty(name="Percentile", default=50.0, min=1.0, max=99.0,
+        "percentile": FloatProperty(name="Percentile", default=50.0, min=limits.PERCENTILE.lo,
+                                    max=limits.PERCENTILE.hi,
                                     description="Stature percentile of the sex"),
         "live": BoolProperty(name="Live", default=True, update=_on_live,
                              description="Re-synthesise whenever the map point moves"),

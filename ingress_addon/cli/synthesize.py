@@ -6,20 +6,24 @@ and percentile), in the layout most training motions were captured in unless ``-
 preset.  ``.bvh`` output needs only numpy/scipy and writes a JSON sidecar beside it (events,
 layout, point, variance); ``.blend`` output needs Blender (the bpy module or ``blender -b``) and
 holds the mock-up, the manikin with the motion as its action, and the event markers.
-The output is written to a temporary file and renamed at the end: nothing half-written is left
-and an existing file is untouched on failure.
+The output (with its sidecar) is written to temporary files and renamed at the end
+(core.atomic): nothing half-written is left and an existing file is untouched on failure.  An
+output, or the sidecar it would write, that is the model file is refused, and so is a sidecar
+name that belongs to a file other than an earlier output's sidecar.  The stature must be an
+adult's (core.limits.STATURE), the map point inside core.limits.MAP_COORDINATE.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import sys
 
+from ..core import limits
+from ..core.atomic import bvh_sidecar, refuse_clobber, refuse_foreign_sidecar, replacing
 from ..core.body.manikin import SEXES, Manikin, ManikinError
 from ..core.car import layout as core_layout
 from ..core.synthesis.synthesizer import SynthesisError, load_model, synthesize_at
-from . import CliError
+from . import CliError, warn
 
 OUT_TYPES = (".bvh", ".blend")
 
@@ -45,8 +49,9 @@ def parse_point(text: str) -> tuple[float, float]:
         x, y = (float(v) for v in parts)
     except ValueError:
         raise CliError(f"--point {text!r}: expected two numbers X,Y") from None
-    if not all(map(lambda v: v == v and abs(v) != float("inf"), (x, y))):
-        raise CliError(f"--point {text!r}: expected finite numbers")
+    lim = limits.MAP_COORDINATE
+    if not (lim.contains(x) and lim.contains(y)):
+        raise CliError(f"--point {text!r}: expected two map coordinates of {lim.describe()}")
     return x, y
 
 
@@ -69,6 +74,17 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.out}: the output must be a .bvh or .blend file")
     if not os.path.isdir(os.path.dirname(out)):
         raise CliError(f"{args.out}: the folder for the output does not exist")
+    if os.path.isdir(out):
+        raise CliError(f"{args.out}: is a folder, expected a file name for the output")
+    outputs = {f"--out {args.out}": out}
+    if ext == ".bvh":
+        outputs[f"--out {args.out}: its sidecar {bvh_sidecar(args.out)}"] = bvh_sidecar(out)
+    refuse_clobber(outputs, [args.model], motion_inputs=False)
+    if ext == ".bvh":
+        refuse_foreign_sidecar(f"--out {args.out}", out)
+    if args.stature is not None:
+        limits.STATURE.check(args.stature, "--stature")
+    limits.PERCENTILE.check(args.percentile, "--percentile")
     try:
         model = load_model(args.model)
         point, name = resolve_point(model, args.point, args.group)
@@ -78,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     except (SynthesisError, ManikinError) as exc:
         raise CliError(str(exc)) from None
     for w in result.warnings:
-        print(f"synthesize: warning: {w}", file=sys.stderr)
+        warn("synthesize", w)
     if ext == ".bvh":
         _write_bvh(out, result, target, layout, point)
     else:
@@ -104,19 +120,9 @@ def sidecar(result, target: Manikin, layout, point) -> dict:
 
 def _write_bvh(out: str, result, target: Manikin, layout, point) -> None:
     from ..core.io.bvh_export import write_bvh
-    from .train import _temp_beside
 
-    tmp = _temp_beside(out, ".bvh")
-    side_tmp = os.path.splitext(tmp)[0] + ".json"
-    try:
-        write_bvh(tmp, result.motion.positions, result.motion.fps, target,
-                  sidecar(result, target, layout, point))
-        os.replace(side_tmp, os.path.splitext(out)[0] + ".json")
-        os.replace(tmp, out)
-    finally:
-        for path in (tmp, side_tmp):
-            if os.path.exists(path):
-                os.unlink(path)
+    # write_bvh writes the BVH and its sidecar as one atomic pair (core.atomic.write_all)
+    write_bvh(out, result.motion.positions, result.motion.fps, target, sidecar(result, target, layout, point))
 
 
 def _write_blend(out: str, result, target: Manikin, layout, point) -> None:
@@ -128,12 +134,5 @@ def _write_blend(out: str, result, target: Manikin, layout, point) -> None:
         bpy.ops.wm.read_homefile(use_empty=True)
         scene = bpy.context.scene
         ops_synthesis.scene_for_result(scene, result, target, layout)
-        from .train import _temp_beside
-
-        tmp = _temp_beside(out, ".blend")
-        try:
+        with replacing(out, ".blend") as tmp:
             bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True)
-            os.replace(tmp, out)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)

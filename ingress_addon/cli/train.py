@@ -18,8 +18,9 @@ converge) are printed as ``train: warning: ...``.
 Errors (a file that cannot be read, NaN features, fewer than 3 usable motions, all motions
 identical, an output folder that does not exist) give one line on stderr naming the file and the
 problem and exit status 1;
-outputs are written to temporary files and renamed into place only when everything succeeded, so
-nothing half-written is left and an existing model is not touched on failure.
+outputs are written to temporary files and renamed into place only when everything succeeded
+(core.atomic.write_all), so nothing half-written is left and an existing model is not touched on
+failure; an output that is one of the input files or an input's sidecar is refused.
 """
 
 from __future__ import annotations
@@ -28,11 +29,11 @@ import argparse
 import hashlib
 import json
 import os
-import sys
 import time
-import uuid
 from dataclasses import dataclass, field
 
+from ..core import limits
+from ..core.atomic import refuse_clobber, write_all
 from ..core.body.skeleton import EVENTS
 from ..core.car import layout as core_layout
 from ..core.io.capture import CaptureError, list_motion_files, load_capture
@@ -46,7 +47,7 @@ from ..core.map.motion_map import (
 )
 from ..core.map.motion_map import train_map as core_train_map
 from ..core.plot import map_raster
-from . import CliError
+from . import CliError, warn
 
 EVENT_SOURCES = ("detect", "sidecar", "auto")
 
@@ -167,16 +168,6 @@ def _check_output(path: str, what: str) -> str:
     return os.path.abspath(path)
 
 
-def _temp_beside(path: str, suffix: str) -> str:
-    """A new empty file beside ``path`` with the usual permissions (mkstemp would make it 0600)."""
-    folder, name = os.path.split(path)
-    while True:
-        tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:10]}{suffix}")
-        try:
-            with open(tmp, "xb"):
-                return tmp
-        except FileExistsError:  # pragma: no cover - a 40-bit collision
-            continue
 
 
 def model_record(mmap: MotionMap, exemplars: dict | None = None) -> dict:
@@ -191,7 +182,7 @@ def model_record(mmap: MotionMap, exemplars: dict | None = None) -> dict:
 
 def write_outputs(mmap: MotionMap, out: str, png: str | None = None, *, size: int = 400,
                   colour_by: str = "label", exemplars: dict | None = None) -> None:
-    """Write the model JSON (and PNG) through temporary files renamed at the end (all or nothing)."""
+    """Write the model JSON (and PNG) as one atomic group (core.atomic.write_all: all or nothing)."""
     targets = [(out, json.dumps(model_record(mmap, exemplars), indent=1).encode("utf-8") + b"\n")]
     if png:
         # the figure a person reads: axes with ticks, title, legend with counts and the group centres
@@ -200,32 +191,7 @@ def write_outputs(mmap: MotionMap, out: str, png: str | None = None, *, size: in
             centres = {f"centre of {k}": v for k, v in mmap.group_centres().items()}
         image = map_raster.render_map_figure(mmap, size, colour_by=colour_by, points=centres)
         targets.append((png, map_raster.encode_png(image)))
-    temps: list[str] = []
-    try:
-        for path, data in targets:
-            tmp = _temp_beside(path, ".tmp")
-            temps.append(tmp)
-            with open(tmp, "wb") as fh:
-                fh.write(data)
-        backups = []
-        for (path, _), tmp in zip(targets, temps):
-            if os.path.exists(path) and len(targets) > 1:
-                backup = _temp_beside(path, ".old")
-                os.replace(path, backup)
-                backups.append((path, backup))
-        try:
-            for (path, _), tmp in zip(targets, temps):
-                os.replace(tmp, path)
-        except BaseException:
-            for path, backup in backups:
-                os.replace(backup, path)
-            raise
-        for _, backup in backups:
-            os.unlink(backup)
-    finally:
-        for tmp in temps:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+    write_all(targets)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -233,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
     png = _check_output(args.png, "map picture") if args.png else None
     if png is not None and png == out:
         raise CliError(f"{args.png}: --png and --out name the same file")
+    limits.SEED.check(args.seed, "--seed")
     if args.size < 32 or args.size > 4096:
         raise CliError(f"--size {args.size}: expected 32..4096 pixels")
     if args.max_iters < 1:
@@ -244,10 +211,14 @@ def run(args: argparse.Namespace) -> int:
         files = list_motion_files(args.files)
     except CaptureError as exc:
         raise CliError(str(exc)) from None
+    outputs = {f"--out {args.out}": out}
+    if png:
+        outputs[f"--png {args.png}"] = png
+    refuse_clobber(outputs, files)
     result = train_files(files, seed=args.seed, max_iters=args.max_iters, layout=layout, events=args.events,
                          unit=args.unit, up=args.up, restarts=args.restarts)
     for w in result.warnings:
-        print(f"train: warning: {w}", file=sys.stderr)
+        warn("train", w)
     mmap = result.motion_map
     write_outputs(mmap, out, png, size=args.size, colour_by=args.colour_by, exemplars=result.exemplars)
     if not args.quiet:

@@ -63,6 +63,7 @@ class Limit:
 STATURE = Limit("a standing height", 1.40, 2.10, "m")
 SKELETON_HEIGHT = Limit("a skeleton height", 0.5, 2.6, "m")
 """What a captured or rigged skeleton may measure at all: beyond it the file is in another unit."""
+PERCENTILE = Limit("a stature percentile", 1.0, 99.0, "%")
 MARGIN = Limit("a clearance margin", 0.0, 0.2, "m")
 MAP_COORDINATE = Limit("a map coordinate", -1000.0, 1000.0, "latent units")
 GRID_VALUES = Limit("a count of grid values", 1, 10_000, "values")

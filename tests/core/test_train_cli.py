@@ -95,7 +95,8 @@ def test_sidecar_events(clips, tmp_path):
 def _fails(capsys, *args) -> str:
     assert train(*args) != 0
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 or all(line.startswith("train: warning") for line in err.splitlines()[:-1])
+    assert err.count("\n") == 0 or all(line.startswith("ingress_addon train: warning")
+                                       for line in err.splitlines()[:-1])
     return err.splitlines()[-1]
 
 
@@ -135,7 +136,7 @@ def test_detected_events_missing_on_truncated_clip(clips, tmp_path, capsys):
     out = tmp_path / "model.json"
     assert train(clips, "--out", out, "--quiet") == 0
     err = capsys.readouterr().err
-    assert "train: warning:" in err and "short.bvh (" in err
+    assert "ingress_addon train: warning:" in err and "short.bvh (" in err
     assert "short.bvh" not in MotionMap.from_dict(json.loads(out.read_text())).ids
 
 
@@ -281,8 +282,8 @@ def test_not_converged_is_a_warning_in_words(clips, tmp_path, capsys):
     out = tmp_path / "m.json"
     assert train(clips, "--out", out, "--max-iters", 3, "--restarts", 1) == 0
     captured = capsys.readouterr()
-    assert ("train: warning: the fit did not converge: it stopped at the cap of 3 iterations, so the map "
-            "may still move; allow more iterations") in captured.err
+    assert ("ingress_addon train: warning: the fit did not converge: it stopped at the cap of 3 iterations, "
+            "so the map may still move; allow more iterations") in captured.err
     assert "not converged (see the warning)" in captured.out
     mmap = MotionMap.from_dict(json.loads(out.read_text()))
     assert any("did not converge" in w for w in mmap.warnings)
