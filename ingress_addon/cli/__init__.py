@@ -5,6 +5,8 @@ Each sub-command is a module `ingress_addon.cli.<name>` (imported only when that
     def add_arguments(parser: argparse.ArgumentParser) -> None: ...
     def run(args: argparse.Namespace) -> int: ...   # exit status
     NEEDS_BLENDER = True                             # optional: checked before any work is done
+    def check_args(args) -> None: ...                # optional: bad options refused before Blender is
+                                                     # looked for (so they are refused everywhere)
 
 `run` calls the same API functions as the operators.  It reports problems by raising CliError (or
 LayoutError, OSError, ValueError) with a message that names the file and the problem; main() prints
@@ -144,6 +146,8 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else 0
     try:
+        if hasattr(module, "check_args"):
+            module.check_args(args)
         if getattr(module, "NEEDS_BLENDER", False):
             require_blender(f"'{known}'")
         return int(module.run(args) or 0)

@@ -15,12 +15,11 @@ from __future__ import annotations
 import argparse
 import os
 
-import numpy as np
-
+from ..core import limits
 from ..core.car import layout as core_layout
 from ..core.io.capture import CaptureError, load_capture
 from ..core.review.clip import ReviewMotion
-from . import CliError, require_blender
+from . import CliError, require_blender, warn
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,6 +36,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--blend", default=None, metavar="FILE.blend",
                         help="a .blend whose motion library holds the named motions")
     parser.add_argument("--unit", default=None, help="length unit of the BVH files (detected when omitted)")
+
+
+def input_files(args: argparse.Namespace) -> list[str]:
+    """The files the command line reads (BVH motions, the model, the .blend): outputs must not be them."""
+    files = [m for m in args.motions if not _is_synth(m) and _is_file(m)]
+    return files + [p for p in (args.model, args.blend) if p]
+
+
+def refuse_outputs_in(folder: str, option: str, args: argparse.Namespace, extra: list[str] = ()) -> None:
+    """A folder output replaces the folder: refuse one that is, or holds, an input (or its sidecar)."""
+    from ..core.atomic import bvh_sidecar
+
+    root = os.path.abspath(folder)
+    for path in input_files(args) + list(extra):
+        for p in (path, bvh_sidecar(path)) if path.lower().endswith(".bvh") else (path,):
+            full = os.path.abspath(p)
+            if os.path.exists(full) and (full == root or full.startswith(root + os.sep)):
+                raise CliError(f"{option} {folder}: holds the input {p}, which the new output would "
+                               "remove; choose another folder")
 
 
 def _is_synth(spec: str) -> bool:
@@ -89,8 +107,9 @@ def _synthesised(spec: str, args: argparse.Namespace, cache: dict) -> list[Revie
             point = tuple(float(v) for v in value.split(","))
         except ValueError:
             point = ()
-        if len(point) != 2 or not np.all(np.isfinite(point)):
-            raise CliError(f"{spec}: a map point is point:X,Y with two numbers")
+        lim = limits.MAP_COORDINATE
+        if len(point) != 2 or not all(lim.contains(v) for v in point):
+            raise CliError(f"{spec}: a map point is point:X,Y with two map coordinates of {lim.describe()}")
         what = f"synth. ({point[0]:.2f}, {point[1]:.2f})"
     layouts = [core_layout.preset(n) for n in args.layout] if args.layout else [model.default_layout()]
     out = []
@@ -104,7 +123,7 @@ def _synthesised(spec: str, args: argparse.Namespace, cache: dict) -> list[Revie
                                 name=name,
                                 label=value if kind == "group" else "", point=tuple(map(float, point))))
         for w in result.warnings:
-            print(f"ingress_addon: warning: {spec}: {w}")
+            warn(getattr(args, "command", None), f"{spec}: {w}")
     return out
 
 
@@ -135,8 +154,8 @@ def _library(names: list[str], args: argparse.Namespace) -> dict[str, ReviewMoti
 
 def resolve(args: argparse.Namespace) -> list[ReviewMotion]:
     """The ReviewMotions the command line names, in its order (synthesised ones once per layout)."""
-    if args.stature is not None and not 0.5 < args.stature < 2.5:
-        raise CliError(f"--stature {args.stature:g}: expected metres, 0.5 .. 2.5")
+    if args.stature is not None:
+        limits.STATURE.check(args.stature, "--stature")
     library_names = [m for m in args.motions if not _is_synth(m) and not _is_file(m)]
     library = _library(library_names, args) if library_names or args.blend else {}
     cache: dict = {}

@@ -16,6 +16,8 @@ import os
 import re
 import time
 
+from ..core import limits
+from ..core.atomic import refuse_clobber
 from ..core.review.clip import VIEWS
 from . import CliError, _sources, blender_session
 from ._progress import ProgressLine, quiet_stdout
@@ -56,7 +58,10 @@ def parse_frames(text: str | None) -> tuple[int, int | None]:
     m = re.fullmatch(r"\s*(\d*)\s*:\s*(\d*)\s*", text)
     if not m:
         raise CliError(f"--frames {text!r}: expected START:END (0-based frames, either may be left out)")
-    return int(m.group(1) or 0), (int(m.group(2)) if m.group(2) else None)
+    start, end = int(m.group(1) or 0), (int(m.group(2)) if m.group(2) else None)
+    if end is not None and end < start:
+        raise CliError(f"--frames {text!r}: END {end} is before START {start} (0-based, inclusive)")
+    return start, end
 
 
 def check_out(path: str, ext: str = ".mp4") -> str:
@@ -70,7 +75,18 @@ def check_out(path: str, ext: str = ".mp4") -> str:
     return out
 
 
+def check_args(args: argparse.Namespace) -> None:
+    """The options, before Blender is looked for: a bad one is refused the same with or without it."""
+    out = check_out(args.out)
+    parse_resolution(args.resolution)
+    parse_frames(args.frames)
+    refuse_clobber({f"--out {args.out}": out}, _sources.input_files(args))
+    if args.stature is not None:
+        limits.STATURE.check(args.stature, "--stature")
+
+
 def run(args: argparse.Namespace) -> int:
+    check_args(args)
     out = check_out(args.out)
     width, height = parse_resolution(args.resolution)
     start, end = parse_frames(args.frames)

@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 
+from ..core import limits
 from ..core.plot import map_raster
 from ..core.review.report import DEFAULT_MARGIN, ReportError, write_report
 from . import CliError, _sources, blender_session
@@ -58,6 +59,7 @@ def map_figure(model_path: str, motions, size: int):
 def run(args: argparse.Namespace) -> int:
     if not 64 <= args.map_size <= 2048:
         raise CliError(f"--map-size {args.map_size}: expected 64 .. 2048")
+    limits.MARGIN.check(args.margin, "--margin", scale=1000.0, unit="mm")
     clips = {}
     for item in args.clip:
         name, sep, path = item.partition("=")
@@ -66,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
         if not os.path.isfile(path):
             raise CliError(f"{path}: no such clip")
         clips[name] = path
+    _sources.refuse_outputs_in(args.out, "--out", args, list(clips.values()))
+    if os.path.isfile(args.out):
+        raise CliError(f"--out {args.out}: is a file, expected a folder for the report")
 
     def work() -> str:
         motions = _sources.resolve(args)

@@ -63,7 +63,7 @@ def test_report_command_writes_the_folder(tmp_path, capsys):
     (["report", "nope.bvh"], "ingress_addon report: error: nope.bvh: no such file"),
     (["report", "point:1,2"],
      "ingress_addon report: error: point:1,2: a group: or point: motion needs --model"),
-    (["report", str(CLIP), "--margin", "nan"], "ingress_addon report: error: margin nan m"),
+    (["report", str(CLIP), "--margin", "nan"], "ingress_addon report: error: --margin nan: expected"),
 ])
 def test_report_errors_name_the_problem_and_write_nothing(argv, expected, tmp_path, capsys):
     out = tmp_path / "rep"

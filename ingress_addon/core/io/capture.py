@@ -75,6 +75,13 @@ def layout_from_sidecar(data: dict[str, Any] | None, source: str) -> Layout | No
         if isinstance(value, dict):
             if "name" in value and value["name"] in core_layout.PRESETS and set(value) == {"name"}:
                 return core_layout.preset(value["name"])
+            missing = [f for f in core_layout.LENGTH_FIELDS if f not in value]
+            if missing and "name" in value and value["name"] not in core_layout.PRESETS:
+                # a named car that is not a preset must say what it is: no default dimensions under a
+                # name they do not belong to (an unnamed partial record is the "custom" car)
+                raise CaptureError(f"{source}: layout {value['name']!r} is not a preset "
+                                   f"({', '.join(core_layout.PRESETS)}) and its record lacks "
+                                   f"{', '.join(missing)}")
             return core_layout.from_dict(value, source=source)
     except LayoutError as exc:
         raise CaptureError(f"{source}: {exc}") from None
