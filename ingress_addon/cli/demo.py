@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.atomic import write_text
 from ..core.car import layout as core_layout
 from . import CliError, blender_session
 from ._progress import ProgressLine, quiet_stdout
@@ -404,9 +405,7 @@ def step_index(args: argparse.Namespace, out: Path, report: dict) -> None:
             parts.append(f"<h3>{e(name)}</h3>"
                          f"<video src='{e(rel(path))}' controls muted preload='metadata'></video>")
     parts.append("</body></html>")
-    tmp = out / ".index.html.tmp"
-    tmp.write_text("\n".join(parts) + "\n", encoding="utf-8")
-    os.replace(tmp, out / "index.html")
+    write_text(out / "index.html", "\n".join(parts) + "\n")
     report["index"] = str(out / "index.html")
 
 
@@ -438,8 +437,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"demo: [{i}/{len(STEPS)}] {name} done in {time.perf_counter() - start:.1f} s", flush=True)
     report["wall_seconds"] = round(time.perf_counter() - t0, 1)
     _state.clear()
-    tmp = out / ".report.json.tmp"
-    tmp.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, out / "report.json")
+    write_text(out / "report.json", json.dumps(report, indent=2, sort_keys=True) + "\n")
     print(f"demo: done; see {out / 'report.json'}")
     return 0

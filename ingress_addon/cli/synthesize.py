@@ -76,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.out}: the folder for the output does not exist")
     if os.path.isdir(out):
         raise CliError(f"{args.out}: is a folder, expected a file name for the output")
+    if not os.access(os.path.dirname(out), os.W_OK):
+        raise CliError(f"{args.out}: the folder for the output is not writable")
     outputs = {f"--out {args.out}": out}
     if ext == ".bvh":
         outputs[f"--out {args.out}: its sidecar {bvh_sidecar(args.out)}"] = bvh_sidecar(out)

@@ -165,6 +165,8 @@ def _check_output(path: str, what: str) -> str:
         raise CliError(f"{path}: the folder for the {what} does not exist")
     if os.path.isdir(path):
         raise CliError(f"{path}: is a folder, expected a file name for the {what}")
+    if not os.access(folder, os.W_OK):
+        raise CliError(f"{path}: the folder for the {what} is not writable")
     return os.path.abspath(path)
 
 

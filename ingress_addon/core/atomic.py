@@ -22,7 +22,8 @@ def temp_beside(path: str | os.PathLike, suffix: str = ".tmp") -> str:
     """A new empty file beside ``path`` with the usual permissions (mkstemp would make it 0600).
 
     Its name starts with a dot and the target's name, so a stray one is easy to recognise."""
-    folder, name = os.path.split(os.path.abspath(os.fspath(path)))
+    target = os.path.abspath(os.fspath(path))
+    folder, name = os.path.split(target)
     while True:
         tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:10]}{suffix}")
         try:
@@ -30,6 +31,13 @@ def temp_beside(path: str | os.PathLike, suffix: str = ".tmp") -> str:
                 return tmp
         except FileExistsError:  # pragma: no cover - a 40-bit collision
             continue
+        except OSError as exc:
+            raise as_target_error(exc, os.fspath(path)) from None
+
+
+def as_target_error(exc: OSError, target: str) -> OSError:
+    """The error named by the file the user asked for, not by the temporary name beside it."""
+    return OSError(exc.errno, f"cannot write it ({exc.strerror or exc})", target)
 
 
 def _fsync(path: str) -> None:
@@ -78,13 +86,16 @@ def write_all(targets: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
     temps: list[str] = []
     backups: list[tuple[str, str]] = []
     try:
-        for path, (_, data) in zip(paths, targets):
-            tmp = temp_beside(path)
+        for path, (given, data) in zip(paths, targets):
+            tmp = temp_beside(given)
             temps.append(tmp)
-            with open(tmp, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
+            try:
+                with open(tmp, "wb") as fh:
+                    fh.write(data)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            except OSError as exc:
+                raise as_target_error(exc, os.fspath(given)) from None
         if len(paths) > 1:
             for path in paths:
                 if os.path.exists(path):
