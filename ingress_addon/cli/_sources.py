@@ -75,7 +75,8 @@ def _captured(path: str, args: argparse.Namespace) -> ReviewMotion:
         capture = load_capture(path, layout=layout, unit=args.unit)
     except CaptureError as exc:
         text = str(exc)
-        named = text.startswith((os.path.basename(path), path))
+        stem = os.path.splitext(os.path.basename(path))[0]
+        named = text.startswith((os.path.basename(path), path, stem + "."))  # the file or its sidecar
         raise CliError(text if named else f"{path}: {text}") from None
     motion = ReviewMotion.from_capture(capture)
     problems = list(capture.events.problems) if capture.events is not None else []

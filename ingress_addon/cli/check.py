@@ -68,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
             rec = check_file(path, layout)
         except (CaptureError, ValueError, OSError) as exc:
             text, name = str(exc), os.path.basename(path)
-            print(error_line("check", text if text.startswith(name) else f"{name}: {text}"), file=sys.stderr)
+            named = text.startswith((name, os.path.splitext(name)[0] + "."))  # the file or its sidecar
+            print(error_line("check", text if named else f"{name}: {text}"), file=sys.stderr)
             status = 1
             continue
         status = status or (0 if rec["ok"] else 1)

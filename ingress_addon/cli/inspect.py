@@ -109,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
         except (CaptureError, ValueError, OSError) as exc:
             text = str(exc)
             name = os.path.basename(path)
-            text = text if text.startswith(name) else f"{name}: {text}"
+            named = text.startswith((name, os.path.splitext(name)[0] + "."))  # the file or its sidecar
+            text = text if named else f"{name}: {text}"
             print(error_line("inspect", text), file=sys.stderr)
             status = 1
             continue

@@ -257,6 +257,7 @@ def _plan(args: argparse.Namespace, out: str) -> core_sweep.SweepSpec:
 
     if os.path.exists(core_sweep.spec_path(out)) and not (args.grid or args.layouts):
         spec = core_sweep.load_spec(out)
+        _heatmaps(args, spec)  # refused now, not after the run
         _announce(args, spec, out, not args.plan_only)
         return spec
     if os.path.exists(out) and not os.path.isdir(out):
@@ -267,6 +268,7 @@ def _plan(args: argparse.Namespace, out: str) -> core_sweep.SweepSpec:
         raise CliError(str(exc)) from None
     strategies = args.strategy or sorted({lab for lab in library.labels if lab})
     spec = _spec(args, strategies)
+    _heatmaps(args, spec)  # refused now, not after the run
     _announce(args, spec, out, not args.plan_only)
     core_sweep.plan(spec, library, out)
     return spec

@@ -19,7 +19,7 @@ import argparse
 import os
 
 from ..core import limits
-from ..core.atomic import bvh_sidecar, refuse_clobber, refuse_foreign_sidecar, replacing
+from ..core.atomic import bvh_sidecar, probe_writable, refuse_clobber, refuse_foreign_sidecar, replacing
 from ..core.body.manikin import SEXES, Manikin, ManikinError
 from ..core.car import layout as core_layout
 from ..core.synthesis.synthesizer import SynthesisError, load_model, synthesize_at
@@ -76,8 +76,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.out}: the folder for the output does not exist")
     if os.path.isdir(out):
         raise CliError(f"{args.out}: is a folder, expected a file name for the output")
-    if not os.access(os.path.dirname(out), os.W_OK):
-        raise CliError(f"{args.out}: the folder for the output is not writable")
+    probe_writable(args.out)
     outputs = {f"--out {args.out}": out}
     if ext == ".bvh":
         outputs[f"--out {args.out}: its sidecar {bvh_sidecar(args.out)}"] = bvh_sidecar(out)

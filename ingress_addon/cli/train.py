@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass, field
 
 from ..core import limits
-from ..core.atomic import refuse_clobber, write_all
+from ..core.atomic import probe_writable, refuse_clobber, write_all
 from ..core.body.skeleton import EVENTS
 from ..core.car import layout as core_layout
 from ..core.io.capture import CaptureError, list_motion_files, load_capture
@@ -165,8 +165,7 @@ def _check_output(path: str, what: str) -> str:
         raise CliError(f"{path}: the folder for the {what} does not exist")
     if os.path.isdir(path):
         raise CliError(f"{path}: is a folder, expected a file name for the {what}")
-    if not os.access(folder, os.W_OK):
-        raise CliError(f"{path}: the folder for the {what} is not writable")
+    probe_writable(path)
     return os.path.abspath(path)
 
 

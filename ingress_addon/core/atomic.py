@@ -40,6 +40,12 @@ def as_target_error(exc: OSError, target: str) -> OSError:
     return OSError(exc.errno, f"cannot write it ({exc.strerror or exc})", target)
 
 
+def probe_writable(path: str | os.PathLike) -> None:
+    """Raise OSError (naming ``path``) unless a file can be made beside it: checked before the work,
+    so an unwritable destination is refused at once rather than after minutes of training."""
+    os.unlink(temp_beside(path, ".probe"))
+
+
 def _fsync(path: str) -> None:
     with contextlib.suppress(OSError):
         fd = os.open(path, os.O_RDONLY)

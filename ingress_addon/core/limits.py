@@ -20,6 +20,11 @@ import math
 from dataclasses import dataclass
 
 
+def _num(v: float) -> str:
+    """A bound as a person writes it: 0.2, 1.4, 4294967295 (not 4.29497e+09)."""
+    return str(int(v)) if float(v).is_integer() and abs(v) >= 1e6 else f"{v:g}"
+
+
 class LimitError(ValueError):
     """A value outside its accepted range (the message names it, the range and the unit)."""
 
@@ -41,8 +46,8 @@ class Limit:
         return (self.lo < value if self.lo_open else self.lo <= value) and value <= self.hi
 
     def describe(self, scale: float = 1.0, unit: str | None = None) -> str:
-        lo = f"more than {self.lo * scale:g}" if self.lo_open else f"{self.lo * scale:g}"
-        return f"{lo} .. {self.hi * scale:g} {unit or self.unit}"
+        lo = f"more than {_num(self.lo * scale)}" if self.lo_open else _num(self.lo * scale)
+        return f"{lo} .. {_num(self.hi * scale)} {unit or self.unit}".rstrip()
 
     def check(self, value: float, name: str | None = None, *, scale: float = 1.0,
               unit: str | None = None) -> float:
