@@ -281,3 +281,80 @@ def test_bad_input_is_one_line_and_changes_nothing(ws, damage, argv, status, lin
 
 def test_there_are_enough_kinds():
     assert len(CASES) >= 35 and len({c[0] for c in CASES}) == len(CASES)
+
+
+# --------------------------------------------------------------------------------------------
+# the rules beyond single refusals: the line after a progress line, warnings, re-planning
+# --------------------------------------------------------------------------------------------
+
+class _Terminal:
+    """A stderr that says it is a terminal, so the progress line is rewritten in place ("\\r")."""
+
+    def __init__(self) -> None:
+        self.text = ""
+
+    def write(self, s: str) -> int:
+        self.text += s
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_an_error_after_an_open_progress_line_starts_a_line_of_its_own(ws, monkeypatch):
+    _corrupt_predictor(ws)
+    term = _Terminal()
+    monkeypatch.setattr("sys.stderr", term)
+    assert cli.main(["sweep", "--out", str(ws / "sweep")]) == 1
+    assert term.text.startswith("\rsweep: 0/2 chunks")
+    last = term.text.split("\n")[-2]
+    assert last.startswith("ingress_addon sweep: error: ") and "predictor.npz" in last, term.text
+
+
+def test_warnings_are_one_format_on_stderr_and_quiet_keeps_stdout_empty(ws, capsys):
+    capsys.readouterr()
+    out = ws / "far.bvh"
+    argv = ["synthesize", str(ws / "model.json"), "--point", "30,30", "--out", str(out), "--quiet"]
+    assert cli.main(argv) == 0
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert captured.out == "" and lines
+    assert all(line.startswith("ingress_addon synthesize: warning: ") for line in lines), lines
+    assert any("far from the data" in line for line in lines)
+    assert cli.main(["report", "point:30,30", "--model", str(ws / "model.json"), "--out", str(ws / "r3"),
+                     "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip() == str(ws / "r3" / "index.html")
+    lines = captured.err.strip().splitlines()
+    assert lines and all(line.startswith("ingress_addon report: warning: point:30,30: ") for line in lines)
+
+
+def test_a_plan_without_results_is_replaced_by_the_corrected_one(ws, capsys):
+    argv = ["sweep", "--out", str(ws / "p"), "--motions", str(ws / "clips"), "--strategy", "A_head_first",
+            "--plan-only", "--quiet"]
+    assert cli.main(argv + ["--grid", "d=0.9,1.0"]) == 0
+    assert cli.main(argv + ["--grid", "d=0.85,0.95,1.05"]) == 0
+    assert json.loads((ws / "p" / "sweep.json").read_text())["grid"] == {"d": [0.85, 0.95, 1.05]}
+    capsys.readouterr()
+    # a plan with results is kept: the finished sweep of the workspace
+    before = snapshot(ws / "sweep")
+    argv[2] = str(ws / "sweep")
+    assert cli.main(argv + ["--grid", "d=0.8,0.9"]) == 1
+    assert "holds another sweep with results" in capsys.readouterr().err
+    assert snapshot(ws / "sweep") == before
+
+
+def test_a_big_sweep_is_announced_and_planned_but_runs_only_with_yes(ws, capsys):
+    argv = ["sweep", "--out", str(ws / "big"), "--motions", str(ws / "clips"), "--strategy", "A_head_first",
+            "--grid", "d=0.8:1.0:100", "--grid", "s=-0.05:0.05:100", "--grid", "door_width=0.8:1.0:10"]
+    capsys.readouterr()
+    assert cli.main(argv + ["--plan-only"]) == 0
+    out = capsys.readouterr().out
+    assert f"sweep: 100000 designs in 1000 chunks of 100 in {ws / 'big'}, about 4.2 h with 1 job" in out
+    assert cli.main(argv[:3] + ["--jobs", "2"]) == 1  # the plan in the folder, still not confirmed
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ingress_addon sweep: error: --yes: 100000 designs would take about 2.1 h "
+                          "with 2 jobs")
