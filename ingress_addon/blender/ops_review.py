@@ -17,6 +17,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from ..core import limits
 from ..core.body.angles import AngleError, joint_angles
 from ..core.car.clearance import ClearanceError, ClearanceTable, clearance_table
 from ..core.review.clip import VIEWS, ReviewError, ReviewMotion
@@ -50,7 +51,8 @@ class INGRESS_PG_review(bpy.types.PropertyGroup):
     """Review settings of the scene: clearance margin, clip and report outputs"""
 
     __annotations__ = {
-        "margin": FloatProperty(name="Margin", default=DEFAULT_MARGIN, min=0.0, max=0.5, unit="LENGTH",
+        "margin": FloatProperty(name="Margin", default=DEFAULT_MARGIN, min=limits.MARGIN.lo,
+                                max=limits.MARGIN.hi, unit="LENGTH",
                                 subtype="DISTANCE", update=_redraw,
                                 description="Frames whose clearance to the door frame or roof is below this "
                                 "are flagged"),

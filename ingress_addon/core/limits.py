@@ -8,7 +8,8 @@ never clamped or silently re-read in another unit.  Why each range is what it is
   design study asks about and refuses children and unit slips (0.5 m puts the head into the sill).
 * layout lengths: a car door layout in metres (core.car.layout.validate adds the relations between
   them: seat above the floor, roof rail 0.3 m above the seat, ...).
-* clearance margin: 0 .. 0.2 m; ergonomics margins are a few centimetres, 20 means millimetres.
+* clearance margin: 0 .. 0.5 m; ergonomics margins are a few centimetres (a margin above every
+  clearance flags every frame, the sidebar's widest), 20 means millimetres.
 * map points: the latent space is centred and scaled to about unit spread; |x| > 1000 is junk.
 * sweep sizes: a design takes about 0.15 s, so a sweep past SWEEP_CONFIRM designs (hours) must be
   confirmed (``--yes``), and past SWEEP_MAX it is refused.
@@ -69,7 +70,7 @@ STATURE = Limit("a standing height", 1.40, 2.10, "m")
 SKELETON_HEIGHT = Limit("a skeleton height", 0.5, 2.6, "m")
 """What a captured or rigged skeleton may measure at all: beyond it the file is in another unit."""
 PERCENTILE = Limit("a stature percentile", 1.0, 99.0, "%")
-MARGIN = Limit("a clearance margin", 0.0, 0.2, "m")
+MARGIN = Limit("a clearance margin", 0.0, 0.5, "m")
 MAP_COORDINATE = Limit("a map coordinate", -1000.0, 1000.0, "latent units")
 GRID_VALUES = Limit("a count of grid values", 1, 10_000, "values")
 CHUNK_SIZE = Limit("a chunk size", 1, 100_000, "designs")

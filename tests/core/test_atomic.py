@@ -95,8 +95,8 @@ def test_limits_name_the_value_the_range_and_the_unit():
                        match=r"^--stature 0\.5: expected a standing height of 1\.4 \.\. 2\.1 m$"):
         limits.STATURE.check(0.5, "--stature")
     with pytest.raises(limits.LimitError,
-                       match=r"^--margin 500: expected a clearance margin of 0 \.\. 200 mm$"):
-        limits.MARGIN.check(500, "--margin", scale=1000.0, unit="mm")
+                       match=r"^--margin 800: expected a clearance margin of 0 \.\. 500 mm$"):
+        limits.MARGIN.check(800, "--margin", scale=1000.0, unit="mm")
     assert limits.MARGIN.check(25, "--margin", scale=1000.0, unit="mm") == 25
     for bad in (float("nan"), float("inf"), "abc", True):
         assert not limits.STATURE.contains(bad)

@@ -223,11 +223,11 @@ CASES: list[tuple[str, Callable[[Path], None] | None, list[str], int, str]] = [
     ("sweep-layouts-empty", _write("lay.json", "[]"), SW + ["--layouts", "{ws}/lay.json"], 1,
      E.format("sweep") + r"\S+lay\.json: the list of layouts is empty$"),
     ("sweep-margin-mm", None, SW + ["--grid", "d=0.9,1.0", "--margin", "20"], 1,
-     E.format("sweep") + r"--margin 20: expected a clearance margin of 0 \.\. 0\.2 m "
+     E.format("sweep") + r"--margin 20: expected a clearance margin of 0 \.\. 0\.5 m "
                          r"\(metres: 0\.02 is 20 mm\)$"),
-    ("report-margin-metres", None, ["report", "{ws}/clips/{clip}.bvh", "--out", "{ws}/r2", "--margin", "500",
-                                    "--quiet"], 1,
-     E.format("report") + r"--margin 500: expected a clearance margin of 0 \.\. 200 mm$"),
+    ("report-margin-too-big", None, ["report", "{ws}/clips/{clip}.bvh", "--out", "{ws}/r2", "--margin", "800",
+                                     "--quiet"], 1,
+     E.format("report") + r"--margin 800: expected a clearance margin of 0 \.\. 500 mm$"),
     ("render-reversed-frames", None, ["render", "{ws}/clips/{clip}.bvh", "--out", "{ws}/c.mp4", "--frames",
                                       "5:0"], 1,
      E.format("render") + r"--frames '5:0': END 0 is before START 5"),
