@@ -164,6 +164,22 @@ def _spec(args: argparse.Namespace, strategies: list[str]) -> core_sweep.SweepSp
         raise CliError(f"{'--layouts ' + args.layouts if args.layouts else '--grid'}: {exc}") from None
 
 
+def _refuse_inputs_as_outputs(args: argparse.Namespace, out: str) -> None:
+    """The files a sweep writes in its folder must not be its inputs (a --layouts file named sweep.json
+    in the sweep folder, motions kept there)."""
+    from ..core.atomic import refuse_clobber
+    from ..core.io.capture import list_motion_files
+
+    inputs = [p for p in (args.layouts, args.base) if p and p.endswith(".json")]
+    try:
+        inputs += list_motion_files(args.motions or [DEFAULT_MOTIONS])
+    except ValueError:
+        pass  # already read above; a listing problem is reported there
+    outputs = {f"--out {out}: its {name}": os.path.join(out, name)
+               for name in ("sweep.json", "predictor.npz", "sweep.csv")}
+    refuse_clobber(outputs, inputs)
+
+
 def _json_kind(value: object) -> str:
     kinds = {dict: "an object", list: "a list", str: "a string", bool: "true/false", type(None): "null"}
     return kinds.get(type(value), "a number")
@@ -267,6 +283,7 @@ def _plan(args: argparse.Namespace, out: str) -> core_sweep.SweepSpec:
     except (CaptureError, PredictionError) as exc:
         raise CliError(str(exc)) from None
     strategies = args.strategy or sorted({lab for lab in library.labels if lab})
+    _refuse_inputs_as_outputs(args, out)
     spec = _spec(args, strategies)
     _heatmaps(args, spec)  # refused now, not after the run
     _announce(args, spec, out, not args.plan_only)

@@ -132,6 +132,13 @@ def _write(name: str, text: str) -> Callable[[Path], None]:
     return damage
 
 
+def _in_folder(name: str, text: str) -> Callable[[Path], None]:
+    def damage(ws: Path) -> None:
+        (ws / "s2").mkdir()
+        (ws / "s2" / name).write_text(text)
+    return damage
+
+
 def _foreign_json(ws: Path) -> None:
     (ws / "layouts.json").write_text('{"d": 0.9}\n')  # a user's file, no layouts.bvh beside it
 
@@ -254,6 +261,13 @@ CASES: list[tuple[str, Callable[[Path], None] | None, list[str], int, str]] = [
      E.format("sweep") + r"--heatmap 'd,d': expected two different grid parameters$"),
     ("merge-heatmap-unknown", None, ["sweep", "--merge", "{ws}/sweep", "--heatmap", "d,s", "--quiet"], 1,
      E.format("sweep") + r"--heatmap 'd,s': the sweep's grid parameters are d$"),
+    ("sweep-layouts-named-like-the-plan", _in_folder("sweep.json", '[{"d": 0.9}, {"d": 1.0}]'),
+     ["sweep", "--out", "{ws}/s2", "--motions", "{ws}/clips", "--layouts", "{ws}/s2/sweep.json",
+      "--quiet"], 1,
+     E.format("sweep") + r"--out \S+s2: its sweep\.json: would replace the input \S+s2/sweep\.json"),
+    ("sweep-foreign-plan-file", _in_folder("sweep.json", '{"mine": true}'),
+     ["sweep", "--out", "{ws}/s2", "--motions", "{ws}/clips", "--grid", "d=0.9,1.0", "--quiet"], 1,
+     E.format("sweep") + r"\S+s2/sweep\.json: is not a sweep plan this add-on can replace"),
     ("sweep-base-list", _write("base.json", "[1, 2]"),
      SW + ["--grid", "d=0.9,1.0", "--base", "{ws}/base.json"], 1,
      E.format("sweep") + r"\S+base\.json: expected a layout record \(a JSON object\), got a list$"),

@@ -459,8 +459,9 @@ def plan(spec: SweepSpec, library: Library, out_dir: str) -> None:
     if os.path.exists(spec_path(out_dir)):
         try:
             same = load_spec(out_dir).to_dict() == spec.to_dict()
-        except SweepError:
-            same = False
+        except SweepError as exc:  # not a plan this add-on wrote: a user's file, never removed
+            raise SweepError(f"{spec_path(out_dir)}: is not a sweep plan this add-on can replace ({exc}); "
+                             "use a new folder") from None
         if not same:
             if has_results(out_dir):
                 raise SweepError(f"{out_dir}: holds another sweep with results (sweep.json differs); "
