@@ -219,6 +219,9 @@ CASES: list[tuple[str, Callable[[Path], None] | None, list[str], int, str]] = [
      E.format("sweep") + r"--grid: grid corner s=0\.6: layout 'car1_small_wagon': the roof rail"),
     ("sweep-duplicate-value", None, SW + ["--grid", "d=0.9,0.9"], 1,
      E.format("sweep") + r"--grid: grid parameter 'd': a value is given twice"),
+    ("sweep-grid-huge", None, SW + ["--grid", "d=0.8:1.0:1000000000000"], 1,
+     E.format("sweep") + r"--grid d: 1000000000000 values, expected 1 \.\. 10000 "
+                         r"values$"),
     ("sweep-chunk-size-zero", None, SW + ["--grid", "d=0.9,1.0", "--chunk-size", "0"], 1,
      E.format("sweep") + r"--chunk-size 0: expected a chunk size of 1 \.\. 100000 designs$"),
     # 8. messages that name the file or option

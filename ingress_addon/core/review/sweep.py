@@ -259,8 +259,12 @@ def parse_values(text: str, name: str = "value") -> list[float]:
             count = int(n)
             if count < 1:
                 raise ValueError
+            if count > limits.GRID_VALUES.hi:  # refused before numpy is asked for the values
+                raise SweepError(f"{name}: {count} values, expected {limits.GRID_VALUES.describe()}")
             return [float(v) for v in np.linspace(float(a), float(b), count)]
         return [float(v) for v in text.split(",") if v.strip()]
+    except SweepError:
+        raise
     except ValueError:
         raise SweepError(
             f"{name}: {text!r} is neither START:STOP:COUNT nor a comma list of numbers"
