@@ -78,7 +78,8 @@ SWEEP_DESIGNS = Limit("a sweep size", 1, 10_000_000, "designs")
 SWEEP_CONFIRM = 20_000
 """Designs above which a sweep runs only with --yes (about an hour at 0.15 s a design)."""
 SECONDS_PER_DESIGN = 0.15
-"""Rough cost of one design on one core (benchmarks/results), for the estimate printed before a sweep."""
+"""Rough wall time of one design on one core (benchmarks/results/sweep.md: 289-387 designs/min, so
+0.16-0.21 s; 0.15 s on a quiet machine), for the estimate printed before a sweep starts."""
 SEED = Limit("a seed", 0, 2**32 - 1, "")
 
 MAX_LENGTH = 10.0
