@@ -136,4 +136,8 @@ def _write_blend(out: str, result, target: Manikin, layout, point) -> None:
         scene = bpy.context.scene
         ops_synthesis.scene_for_result(scene, result, target, layout)
         with replacing(out, ".blend") as tmp:
-            bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True)
+            try:
+                bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True)
+            finally:
+                if os.path.exists(tmp + "1"):  # Blender's backup of the empty placeholder
+                    os.unlink(tmp + "1")

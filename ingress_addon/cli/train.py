@@ -13,7 +13,7 @@ detection reports a problem, or that lack an event, are left out with a warning 
 Seed (``--seed``, ``--restarts``): the map is fitted from the PCA start and from RESTARTS-1 starts
 perturbed with the seed; the best log posterior wins, so the same seed and files give the same map.
 The map's warnings (motions left out, identical motions, data on a line, a fit that did not
-converge) are printed as ``train: warning: ...``.
+converge) are printed on stderr as ``ingress_addon train: warning: ...``.
 
 Errors (a file that cannot be read, NaN features, fewer than 3 usable motions, all motions
 identical, an output folder that does not exist) give one line on stderr naming the file and the
@@ -167,8 +167,6 @@ def _check_output(path: str, what: str) -> str:
         raise CliError(f"{path}: is a folder, expected a file name for the {what}")
     probe_writable(path)
     return os.path.abspath(path)
-
-
 
 
 def model_record(mmap: MotionMap, exemplars: dict | None = None) -> dict:

@@ -248,6 +248,7 @@ def test_cli_synthesize_writes_a_blend(tmp_path):
     out = tmp_path / "s.blend"
     assert cli.main(["synthesize", str(model), "--point", "0.1,-0.2", "--stature", "1.60", "--out",
                      str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["map.json", "s.blend"]  # no temporary or backup
     bpy.ops.wm.open_mainfile(filepath=str(out))
     synth = [a for a in bpy.data.actions if a.get("ingress_synthesis")]
     assert len(synth) == 1 and synth[0].name.startswith("Synth")
