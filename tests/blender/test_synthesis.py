@@ -255,3 +255,22 @@ def test_cli_synthesize_writes_a_blend(tmp_path):
     assert len(bpy.context.scene.timeline_markers) == 8
     assert any(o.type == "ARMATURE" for o in bpy.data.objects)
     assert "seat_cushion" in {o.name for o in bpy.data.objects} or len(bpy.data.meshes) > 5
+
+
+def test_sidebar_ranges_are_the_limits_table():
+    """The sidebar offers what the commands accept (core.limits): no stature the CLI would refuse."""
+    from ingress_addon.blender import ops_review, ops_synthesis
+    from ingress_addon.core import limits
+
+    rna = ops_synthesis.settings(bpy.context.scene).bl_rna.properties
+    assert (rna["stature"].hard_min, rna["stature"].hard_max) == pytest.approx(
+        (limits.STATURE.lo, limits.STATURE.hi))
+    assert (rna["percentile"].hard_min, rna["percentile"].hard_max) == pytest.approx(
+        (limits.PERCENTILE.lo, limits.PERCENTILE.hi))
+    margin = ops_review.settings(bpy.context.scene).bl_rna.properties["margin"]
+    assert (margin.hard_min, margin.hard_max) == pytest.approx((limits.MARGIN.lo, limits.MARGIN.hi))
+    s = ops_synthesis.settings(bpy.context.scene)
+    old = s.stature
+    s.stature = 0.5  # Blender clamps to the table's range
+    assert s.stature == pytest.approx(limits.STATURE.lo)
+    s.stature = old
