@@ -85,9 +85,10 @@ def _set_cell(k: int, column: str, value: str) -> Callable[[Path], None]:
     def damage(ws: Path) -> None:
         from ingress_addon.core.review.sweep import COLUMNS
 
-        row = _chunk(ws, k).read_text().rstrip("\n").split(",")
+        stamp, line = _chunk(ws, k).read_text().splitlines()
+        row = line.split(",")
         row[COLUMNS.index(column)] = value
-        _chunk(ws, k).write_text(",".join(row) + "\n")
+        _chunk(ws, k).write_text(stamp + "\n" + ",".join(row) + "\n")
     return damage
 
 
@@ -95,6 +96,12 @@ def _copy_chunk(src: int, dst: int) -> Callable[[Path], None]:
     def damage(ws: Path) -> None:
         shutil.copy(_chunk(ws, src), _chunk(ws, dst))
     return damage
+
+
+def _other_plan(ws: Path) -> None:
+    """A chunk run in another folder: the same designs, other motions (another predictor)."""
+    text = _chunk(ws, 1).read_text()
+    _chunk(ws, 1).write_text("# plan 0123456789abcdef\n" + text.split("\n", 1)[1])
 
 
 def _spec_version(ws: Path) -> None:
@@ -185,6 +192,9 @@ CASES: list[tuple[str, Callable[[Path], None] | None, list[str], int, str]] = [
      E.format("sweep") + r"\S+chunk_00001\.csv row 1: head_clearance_m 'nan': nan where a number belongs"),
     ("merge-layout-changed", _set_cell(1, "d", "0.950000"), ["sweep", "--merge", "{ws}/sweep", "--quiet"], 1,
      E.format("sweep") + r"\S+chunk_00001\.csv row 1: d is '0\.950000', the plan's design 1 has 1\.000000"),
+    ("merge-other-plan", _other_plan, ["sweep", "--merge", "{ws}/sweep", "--quiet"], 1,
+     E.format("sweep") + r"\S+chunk_00001\.csv: not run under this folder's plan \(its first line is "
+                         r"'# plan 0123456789abcdef', the plan's stamp is [0-9a-f]{16}\)"),
     ("merge-spec-version", _spec_version, ["sweep", "--merge", "{ws}/sweep", "--quiet"], 1,
      E.format("sweep") + r"\S+sweep\.json: sweep spec version 99, this add-on reads version 1"),
     ("merge-time-outside", _set_cell(0, "min_clearance_t", "1.500000"), ["sweep", "--merge", "{ws}/sweep",

@@ -9,7 +9,8 @@ Output folder layout (the same locally and on a farm)::
     DIR/sweep.json           the spec (written once; a different spec in the same folder is refused)
     DIR/predictor.npz        the captured motions and the fitted GP kernel every worker loads
     DIR/chunks/chunk_00000.csv   one file per chunk, written to a temporary name and renamed when
-                                 complete, so an interrupted sweep redoes only unfinished chunks
+                                 complete, so an interrupted sweep redoes only unfinished chunks;
+                                 its first line is the plan's stamp (plan_stamp), its rows CSV
     DIR/sweep.csv            the merge: all chunks in design order
     DIR/heatmap_<metric>_<p>_<q>.png
 
@@ -24,6 +25,7 @@ size: rows are streamed chunk by chunk, the merge streams lines, heat maps accum
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import itertools
 import json
@@ -531,9 +533,29 @@ def load_spec(out_dir: str) -> SweepSpec:
     return SweepSpec.from_dict(data, source=path)
 
 
-def run_chunk(spec: SweepSpec, predictor: Predictor, out_dir: str, chunk: int) -> int:
-    """Evaluate one chunk into its CSV (atomically); returns its number of designs."""
+PLAN_LINE = "# plan "
+"""First line of a chunk file: the stamp of the plan (sweep.json + predictor.npz) it was run under."""
+
+
+def plan_stamp(out_dir: str) -> str:
+    """A hash of the folder's plan and predictor: a chunk run under another plan (another folder's
+    motions, an edited sweep.json) does not carry it, and the merge refuses it."""
+    digest = hashlib.sha256()
+    for path in (spec_path(out_dir), predictor_path(out_dir)):
+        try:
+            with open(path, "rb") as fh:
+                digest.update(fh.read())
+        except OSError as exc:
+            raise SweepError(f"{path}: cannot read the plan ({exc.strerror or exc})") from None
+    return digest.hexdigest()[:16]
+
+
+def run_chunk(spec: SweepSpec, predictor: Predictor, out_dir: str, chunk: int,
+              stamp: str | None = None) -> int:
+    """Evaluate one chunk into its CSV (atomically, after a first line with the plan's stamp);
+    returns its number of designs."""
     buf = io.StringIO()
+    buf.write(f"{PLAN_LINE}{stamp or plan_stamp(out_dir)}\n")
     writer = csv.writer(buf, lineterminator="\n")
     rng = spec.chunk_range(chunk)
     designs = [spec.design(i) for i in rng]
@@ -561,10 +583,11 @@ def _init_worker(out_dir: str) -> None:
     _worker["spec"] = load_spec(out_dir)
     _worker["predictor"] = load_predictor(predictor_path(out_dir))
     _worker["out"] = out_dir
+    _worker["stamp"] = plan_stamp(out_dir)
 
 
 def _work(chunk: int) -> tuple[int, int]:
-    return chunk, run_chunk(_worker["spec"], _worker["predictor"], _worker["out"], chunk)
+    return chunk, run_chunk(_worker["spec"], _worker["predictor"], _worker["out"], chunk, _worker["stamp"])
 
 
 def run_local(
@@ -644,6 +667,7 @@ def merge(
                 raise SweepError(f"heat map metric {metric!r}: expected one of {', '.join(HEATMAP_METRICS)}")
             grids.append(HeatGrid(metric, p, q, spec.grid[p], spec.grid[q]))
     out = os.path.join(out_dir, "sweep.csv")
+    stamp = plan_stamp(out_dir)
     with replacing(out) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
         writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(COLUMNS)
@@ -651,9 +675,14 @@ def merge(
             path, expected = chunk_path(out_dir, k), spec.chunk_range(k)
             try:
                 with open(path, encoding="utf-8", newline="") as chunk:
+                    first = chunk.readline().rstrip("\n")
                     recs = list(csv.reader(chunk))
             except (UnicodeDecodeError, csv.Error) as exc:
                 raise SweepError(f"{path}: not a chunk CSV ({exc})") from None
+            if first != PLAN_LINE + stamp:
+                raise SweepError(f"{path}: not run under this folder's plan (its first line is "
+                                 f"{first[:40]!r}, the plan's stamp is {stamp}); delete it and run the "
+                                 "chunk again")
             if len(recs) != len(expected):
                 raise SweepError(f"{path}: {len(recs)} rows, the plan has {len(expected)} designs in "
                                  f"chunk {k}")
