@@ -385,3 +385,21 @@ def test_a_big_sweep_is_announced_and_planned_but_runs_only_with_yes(ws, capsys)
     err = capsys.readouterr().err.strip()
     assert err.startswith("ingress_addon sweep: error: --yes: 100000 designs would take about 2.1 h "
                           "with 2 jobs")
+
+
+def test_a_plan_that_fails_midway_takes_back_only_what_it_made(ws, monkeypatch, capsys):
+    from ingress_addon.core.review import sweep as core_sweep
+
+    def broken(self, *_a, **_k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(core_sweep.Predictor, "kernel", broken)
+    argv = ["sweep", "--motions", str(ws / "clips"), "--strategy", "A_head_first", "--grid", "d=0.9,1.0",
+            "--plan-only", "--quiet", "--out"]
+    (ws / "mine").mkdir()
+    (ws / "mine" / "notes.txt").write_text("a user's file")
+    before = snapshot(ws)
+    assert cli.main(argv + [str(ws / "new")]) == 1
+    assert cli.main(argv + [str(ws / "mine")]) == 1
+    assert "No space left on device" in capsys.readouterr().err
+    assert snapshot(ws) == before  # no new folder, no chunks/ in the user's folder, their file kept

@@ -475,25 +475,27 @@ def plan(spec: SweepSpec, library: Library, out_dir: str) -> None:
             os.unlink(spec_path(out_dir))  # a plan without results: the corrected one replaces it
             if os.path.exists(predictor_path(out_dir)):
                 os.unlink(predictor_path(out_dir))
-    created = not os.path.isdir(out_dir)
+    chunks = os.path.join(out_dir, "chunks")
+    made = [f for f in (out_dir, chunks) if not os.path.isdir(f)]  # folders this call makes
+    wrote: list[str] = []  # files this call writes
     try:
-        os.makedirs(os.path.join(out_dir, "chunks"), exist_ok=True)
+        os.makedirs(chunks, exist_ok=True)
         if not os.path.exists(predictor_path(out_dir)):
             predictor = Predictor(library)
             predictor.kernel(True)  # fitted once here, so every worker uses the same one
             buf = io.BytesIO()
             save_predictor(predictor, buf)
             write_bytes(predictor_path(out_dir), buf.getvalue())
+            wrote.append(predictor_path(out_dir))
         if not os.path.exists(spec_path(out_dir)):
             write_bytes(spec_path(out_dir), text.encode())  # last: a folder with sweep.json is planned
-    except BaseException:
-        if created:  # only what this call made: the folder did not exist before
-            for path in (spec_path(out_dir), predictor_path(out_dir)):
-                if os.path.exists(path):
-                    os.unlink(path)
-            for folder in (os.path.join(out_dir, "chunks"), out_dir):
-                if os.path.isdir(folder) and not os.listdir(folder):
-                    os.rmdir(folder)
+    except BaseException:  # take back only what this call made
+        for path in wrote:
+            if os.path.exists(path):
+                os.unlink(path)
+        for folder in reversed(made):
+            if os.path.isdir(folder) and not os.listdir(folder):
+                os.rmdir(folder)
         raise
 
 
