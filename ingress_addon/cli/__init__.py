@@ -39,6 +39,7 @@ COMMANDS: dict[str, str] = {
     "synthesize": "synthesise a motion at a map point or for a group",
     "render": "render a review clip (H.264 MP4) of a motion in the mock-up; two motions side by side",
     "report": "clearance and joint-angle report (CSV, plots, map, summary, index.html) of motions",
+    "convert": "convert a C3D marker trial to a canonical-skeleton BVH (with a sidecar naming the method)",
     "sweep": "predict ingress over a grid of layouts x strategies x statures: CSV and heat maps",
 }
 

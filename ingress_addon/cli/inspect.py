@@ -21,7 +21,7 @@ from . import error_line
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("files", nargs="+", metavar="FILE", help="BVH files or folders of BVH files")
+    parser.add_argument("files", nargs="+", metavar="FILE", help="BVH or C3D files, or folders of them")
     parser.add_argument("--json", action="store_true", help="print one JSON document for all files")
     parser.add_argument("--unit", default=None, help=f"length unit of the files ({', '.join(UNITS)}, or "
                                                       "metres per unit); detected when omitted")
@@ -34,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rigid placement correction in metres (and degrees about Z)")
     parser.add_argument("--map", dest="overrides", default=None, metavar="JOINT=NAME,...",
                         help="joint mapping overrides, e.g. 'chest=Spine2,neck=Neck'")
+    parser.add_argument("--marker-map", default=None, metavar="ROLE=LABEL,...",
+                        help="C3D marker map for sets that are not recognised, e.g. 'asis_l=LASIS,knee_l=LKNE+LKNM'")
 
 
 def describe(capture: Capture) -> dict:
@@ -59,6 +61,7 @@ def describe(capture: Capture) -> dict:
         "subject": capture.subject,
         "events": ev.to_dict() if ev is not None else None,
         "warnings": list(capture.warnings),
+        "c3d": capture.source_info,
     }
 
 
@@ -88,6 +91,14 @@ def _text(capture: Capture) -> str:
             lines.append(f"    E{k} {EVENT_LABELS[e][2:]:<30} {where:<22} confidence {ev.confidence[e]:.2f}")
         for p in ev.problems:
             lines.append(f"  PROBLEM   {p}")
+    info = capture.source_info
+    if info:
+        r = info["reader"]
+        lines.append(f"  C3D       {info['marker_set']} markers ({r['points']} points, {r['storage']} "
+                     f"{r['processor']}, {r['units']}, lab up {info['lab_up']}); skeleton fit "
+                     f"{info['fit_mm']['median']:.1f} mm median")
+        for joint, how in info["methods"].items():
+            lines.append(f"    {joint:<9} {how}")
     for w in capture.warnings:
         lines.append(f"  warning   {w}")
     return "\n".join(lines)
@@ -105,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
     for path in files:
         try:
             capture = load_capture(path, layout=layout, unit=args.unit, up=args.up, offset=args.offset,
-                                   overrides=args.overrides)
+                                   overrides=args.overrides, marker_map=args.marker_map)
         except (CaptureError, ValueError, OSError) as exc:
             text = str(exc)
             name = os.path.basename(path)

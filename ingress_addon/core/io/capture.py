@@ -20,11 +20,14 @@ from typing import Any
 from ..body.skeleton import EVENTS, Motion
 from ..car import layout as core_layout
 from ..car.layout import Layout, LayoutError
-from .bvh import BvhClip, BvhError, read_bvh
+from .bvh import BvhClip, BvhError, parse_bvh, read_bvh
+from .c3d import C3dError
+from .marker_sets import MarkerSetError
 from .naming import Mapping, MappingError, map_clip
 from .units import Conversion, Offset, UnitsError, convert_motion
 
-MOTION_EXTENSIONS = (".bvh",)
+MOTION_EXTENSIONS = (".bvh", ".c3d")
+"""Motion files: BVH skeletons, and C3D marker trials (joint centres by core.io.marker_sets)."""
 
 
 class CaptureError(ValueError):
@@ -97,6 +100,11 @@ class Capture:
     events: Any = None
     """events.EventResult (None when detection was not asked for)."""
     warnings: list[str] = field(default_factory=list)
+    bvh_text: str | None = None
+    """For a C3D trial: the canonical-skeleton BVH its joint centres became (what `clip` parses,
+    what Blender's BVH importer is given and what `convert` writes); None for a BVH file."""
+    source_info: dict[str, Any] | None = None
+    """For a C3D trial: marker set, joint-centre methods, filled gaps, lab up axis, reader facts."""
 
     @property
     def file_name(self) -> str:
@@ -160,6 +168,7 @@ def load_capture(
     facing: str = "auto",
     detect: bool = True,
     use_sidecar: bool = True,
+    marker_map: str | dict[str, str] | None = None,
 ) -> Capture:
     """Read, map, convert (and detect events on) one motion file; CaptureError names the file.
 
@@ -168,11 +177,22 @@ def load_capture(
     """
     path = os.fspath(path)
     name = os.path.basename(path)
+    bvh_text = source_info = None
     try:
-        clip = read_bvh(path)
-        mapping = map_clip(clip, overrides)
-        motion, conversion = convert_motion(clip, mapping, unit, up, offset, facing)
-    except BvhError as exc:
+        if path.lower().endswith(".c3d"):
+            from .c3d_capture import c3d_to_bvh
+
+            bvh_text, source_info = c3d_to_bvh(path, unit=unit, up=up, marker_map=marker_map)
+            clip = parse_bvh(bvh_text, path)
+            mapping = map_clip(clip)
+            motion, conversion = convert_motion(clip, mapping, "cm", "Y", offset, facing)
+            conversion.warnings[:0] = list(source_info["warnings"])
+            motion.meta["c3d"] = source_info
+        else:
+            clip = read_bvh(path)
+            mapping = map_clip(clip, overrides)
+            motion, conversion = convert_motion(clip, mapping, unit, up, offset, facing)
+    except (BvhError, C3dError, MarkerSetError) as exc:
         raise CaptureError(str(exc)) from None
     except (MappingError, UnitsError) as exc:
         text = str(exc)
@@ -187,7 +207,7 @@ def load_capture(
         chosen, source = next(iter(core_layout.PRESETS.values())), "default"
     capture = Capture(path=path, clip=clip, mapping=mapping, conversion=conversion, motion=motion,
                       layout=chosen, layout_source=source, sidecar=sidecar,
-                      warnings=list(conversion.warnings))
+                      warnings=list(conversion.warnings), bvh_text=bvh_text, source_info=source_info)
     motion.meta.update(layout=chosen.to_dict(), strategy=capture.strategy, subject=capture.subject)
     if detect:
         from ..feature.events import detect_events

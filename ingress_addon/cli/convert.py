@@ -1,0 +1,89 @@
+"""`convert TRIAL.c3d --out TRIAL.bvh`: a lab trial as the canonical-skeleton BVH the library uses.
+
+The BVH is the one the importer builds from the C3D (core.io.c3d_capture): CMU-style names,
+centimetres, Y up, in the lab's own placement (not turned or grounded: the importer does that on
+reading, for BVH and C3D alike).  The sidecar ``<out stem>.json`` names the marker set, the
+joint-centre method of every joint, the filled gaps and the source file, so the BVH can go to
+other tools and still say where it came from.  Inputs are never overwritten; outputs are written
+to a temporary file first and renamed (a failed run leaves nothing half-written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+
+from ..core.io.capture import CaptureError, list_motion_files
+from . import CliError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("files", nargs="+", metavar="TRIAL.c3d", help="C3D files or folders of them")
+    parser.add_argument("--out", required=True, metavar="OUT.bvh|FOLDER",
+                        help="the BVH to write (one input), or a folder (one BVH per trial)")
+    parser.add_argument("--marker-map", default=None, metavar="ROLE=LABEL,...",
+                        help="marker map for sets that are not recognised (see inspect --help)")
+    parser.add_argument("--unit", default=None, help="override POINT:UNITS (mm, cm, m, inch)")
+    parser.add_argument("--up", default=None, type=str.upper, choices=("X", "Y", "Z"),
+                        help="the lab's up axis (detected when omitted)")
+    parser.add_argument("--force", action="store_true", help="replace existing output files")
+
+
+def _atomic_write(path: str, text: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".convert-", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..core.io.c3d_capture import c3d_to_bvh
+    from ..core.io.c3d import C3dError
+    from ..core.io.marker_sets import MarkerSetError
+
+    try:
+        files = [f for f in list_motion_files(args.files)]
+    except CaptureError as exc:
+        raise CliError(str(exc)) from None
+    not_c3d = [f for f in files if not f.lower().endswith(".c3d")]
+    if not_c3d:
+        raise CliError(f"{not_c3d[0]}: not a C3D file (convert reads C3D trials)")
+    to_folder = os.path.isdir(args.out) or len(files) > 1
+    if to_folder and not os.path.isdir(args.out):
+        raise CliError(f"{args.out}: several trials need an existing output folder")
+    if not to_folder and not args.out.lower().endswith(".bvh"):
+        raise CliError(f"{args.out}: the output must be a .bvh file or a folder")
+    plans = []
+    inputs = {os.path.realpath(f) for f in files}
+    for path in files:
+        out = (os.path.join(args.out, os.path.splitext(os.path.basename(path))[0] + ".bvh")
+               if to_folder else args.out)
+        side = os.path.splitext(out)[0] + ".json"
+        for target in (out, side):
+            if os.path.realpath(target) in inputs:
+                raise CliError(f"{target}: is an input; choose another --out")
+            if os.path.exists(target) and not args.force:
+                raise CliError(f"{target}: exists (give --force to replace it)")
+        plans.append((path, out, side))
+    results = []
+    for path, out, side in plans:  # everything is converted before anything is written
+        try:
+            text, info = c3d_to_bvh(path, unit=args.unit, up=args.up, marker_map=args.marker_map)
+        except (C3dError, MarkerSetError) as exc:
+            raise CliError(str(exc)) from None
+        sidecar = {"source": os.path.abspath(path), "converted_by": "ingress_addon convert", "c3d": info}
+        results.append((out, side, text, json.dumps(sidecar, indent=1) + "\n", info))
+    for out, side, text, side_text, info in results:
+        _atomic_write(out, text)
+        _atomic_write(side, side_text)
+        print(f"{out}: {info['marker_set']} markers, {info['reader']['frames']} frames at "
+              f"{info['reader']['rate']:g} Hz, hip {info['methods']['hip'].split(':')[0]}; sidecar {side}")
+    return 0
