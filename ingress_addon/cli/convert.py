@@ -21,13 +21,26 @@ from . import CliError
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", nargs="+", metavar="TRIAL.c3d", help="C3D files or folders of them")
-    parser.add_argument("--out", required=True, metavar="OUT.bvh|FOLDER",
-                        help="the BVH to write (one input), or a folder (one BVH per trial)")
-    parser.add_argument("--marker-map", default=None, metavar="ROLE=LABEL,...",
-                        help="marker map for sets that are not recognised (see inspect --help)")
+    parser.add_argument(
+        "--out",
+        required=True,
+        metavar="OUT.bvh|FOLDER",
+        help="the BVH to write (one input), or a folder (one BVH per trial)",
+    )
+    parser.add_argument(
+        "--marker-map",
+        default=None,
+        metavar="ROLE=LABEL,...",
+        help="marker map for sets that are not recognised (see inspect --help)",
+    )
     parser.add_argument("--unit", default=None, help="override POINT:UNITS (mm, cm, m, inch)")
-    parser.add_argument("--up", default=None, type=str.upper, choices=("X", "Y", "Z"),
-                        help="the lab's up axis (detected when omitted)")
+    parser.add_argument(
+        "--up",
+        default=None,
+        type=str.upper,
+        choices=("X", "Y", "Z"),
+        help="the lab's up axis (detected when omitted)",
+    )
     parser.add_argument("--force", action="store_true", help="replace existing output files")
 
 
@@ -45,8 +58,8 @@ def _atomic_write(path: str, text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core.io.c3d_capture import c3d_to_bvh
     from ..core.io.c3d import C3dError
+    from ..core.io.c3d_capture import c3d_to_bvh
     from ..core.io.marker_sets import MarkerSetError
 
     try:
@@ -64,8 +77,11 @@ def run(args: argparse.Namespace) -> int:
     plans = []
     inputs = {os.path.realpath(f) for f in files}
     for path in files:
-        out = (os.path.join(args.out, os.path.splitext(os.path.basename(path))[0] + ".bvh")
-               if to_folder else args.out)
+        out = (
+            os.path.join(args.out, os.path.splitext(os.path.basename(path))[0] + ".bvh")
+            if to_folder
+            else args.out
+        )
         side = os.path.splitext(out)[0] + ".json"
         for target in (out, side):
             if os.path.realpath(target) in inputs:
@@ -84,6 +100,8 @@ def run(args: argparse.Namespace) -> int:
     for out, side, text, side_text, info in results:
         _atomic_write(out, text)
         _atomic_write(side, side_text)
-        print(f"{out}: {info['marker_set']} markers, {info['reader']['frames']} frames at "
-              f"{info['reader']['rate']:g} Hz, hip {info['methods']['hip'].split(':')[0]}; sidecar {side}")
+        print(
+            f"{out}: {info['marker_set']} markers, {info['reader']['frames']} frames at "
+            f"{info['reader']['rate']:g} Hz, hip {info['methods']['hip'].split(':')[0]}; sidecar {side}"
+        )
     return 0

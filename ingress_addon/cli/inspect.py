@@ -35,7 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", dest="overrides", default=None, metavar="JOINT=NAME,...",
                         help="joint mapping overrides, e.g. 'chest=Spine2,neck=Neck'")
     parser.add_argument("--marker-map", default=None, metavar="ROLE=LABEL,...",
-                        help="C3D marker map for sets that are not recognised, e.g. 'asis_l=LASIS,knee_l=LKNE+LKNM'")
+                        help="C3D marker map for sets that are not recognised, "
+                             "e.g. 'asis_l=LASIS,knee_l=LKNE+LKNM'")
 
 
 def describe(capture: Capture) -> dict:

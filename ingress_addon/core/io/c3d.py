@@ -88,6 +88,11 @@ class C3dTrial:
         return table[key]
 
 
+def _s8(byte: int) -> int:
+    """A byte as a signed 8-bit number."""
+    return byte - 256 if byte > 127 else byte
+
+
 def _dtypes(processor: int) -> tuple[str, str]:
     """(int16, uint16) numpy dtype strings for the processor's byte order."""
     return (">i2", ">u2") if processor == 86 else ("<i2", "<u2")
@@ -112,27 +117,27 @@ def _parse_parameters(path: str, data: bytes, start: int, processor: int) -> dic
     pos = start + 4
     end = len(data)
     while pos + 2 <= end:
-        nchar = abs(np.int8(data[pos]).item())
-        gid = np.int8(data[pos + 1]).item()
+        nchar = abs(_s8(data[pos]))
+        gid = _s8(data[pos + 1])
         if nchar == 0:
             break
         name_end = pos + 2 + nchar
         if name_end + 2 > end:
             raise C3dError(path, "the parameter section is cut short")
-        name = data[pos + 2:name_end].decode("latin-1").strip().upper()
-        offset = int(np.frombuffer(data[name_end:name_end + 2], dtype=i16)[0])
+        name = data[pos + 2 : name_end].decode("latin-1").strip().upper()
+        offset = int(np.frombuffer(data[name_end : name_end + 2], dtype=i16)[0])
         body = name_end + 2
         if gid < 0:
             groups[-gid] = name
         elif gid > 0:
             if body + 2 > end:
                 raise C3dError(path, f"parameter {name} is cut short")
-            dtype = np.int8(data[body]).item()
+            dtype = _s8(data[body])
             ndim = data[body + 1]
-            dims = list(data[body + 2:body + 2 + ndim])
+            dims = list(data[body + 2 : body + 2 + ndim])
             start_data = body + 2 + ndim
             size = abs(dtype) * int(np.prod(dims)) if ndim else abs(dtype)
-            raw = data[start_data:start_data + size]
+            raw = data[start_data : start_data + size]
             if len(raw) < size or dtype not in (-1, 1, 2, 4):
                 raise C3dError(path, f"parameter {name} is corrupt")
             pending.append((gid, name, _parameter_value(raw, dtype, dims, processor)))
@@ -152,7 +157,7 @@ def _parameter_value(raw: bytes, dtype: int, dims: list[int], processor: int) ->
             return raw.decode("latin-1").strip()
         width = dims[0]
         count = int(np.prod(dims[1:]))
-        return [raw[k * width:(k + 1) * width].decode("latin-1").strip() for k in range(count)]
+        return [raw[k * width : (k + 1) * width].decode("latin-1").strip() for k in range(count)]
     if dtype == 1:
         values = np.frombuffer(raw, dtype=np.uint8).astype(np.int64)
     elif dtype == 2:
@@ -208,7 +213,8 @@ def read_c3d(path: str | os.PathLike) -> C3dTrial:
     scale = scale_h
     if scale_p is not None:
         if not (math.isfinite(scale_p) and math.isfinite(scale_h)) or (
-                (scale_p < 0) != (scale_h < 0) or abs(scale_p - scale_h) > 1e-4 * max(abs(scale_p), 1e-9)):
+            (scale_p < 0) != (scale_h < 0) or abs(scale_p - scale_h) > 1e-4 * max(abs(scale_p), 1e-9)
+        ):
             raise C3dError(path, f"scale mismatch: header {scale_h:g}, POINT:SCALE {scale_p:g}")
         scale = scale_p
     if scale == 0 or not math.isfinite(scale):
@@ -263,16 +269,28 @@ def read_c3d(path: str | os.PathLike) -> C3dTrial:
     bad = ~invalid & ~np.all(np.isfinite(xyz), axis=-1)
     if bad.any():
         f, p = np.argwhere(bad)[0]
-        raise C3dError(path, f"marker {labels[p]} frame {first + f}: NaN or infinite coordinates on a "
-                             f"sample marked valid ({int(bad.sum())} such samples)")
+        raise C3dError(
+            path,
+            f"marker {labels[p]} frame {first + f}: NaN or infinite coordinates on a "
+            f"sample marked valid ({int(bad.sum())} such samples)",
+        )
     # exact zeros with a zero residual is how several systems write a gap (a real marker is never at 0,0,0)
     zero = ~invalid & np.all(xyz == 0.0, axis=-1) & (residual == 0.0)
     missing = invalid | zero
     points = np.where(missing[..., None], np.nan, xyz)
     units = point.get("UNITS", "mm")
     units = units if isinstance(units, str) else (units[0] if units else "mm")
-    trial = C3dTrial(path=path, labels=tuple(labels), points=points, rate=float(rate), units=units.strip(),
-                     processor=PROCESSORS[processor], storage="float" if is_float else "int",
-                     scale=abs(scale), first_frame=first, parameters=params)
+    trial = C3dTrial(
+        path=path,
+        labels=tuple(labels),
+        points=points,
+        rate=float(rate),
+        units=units.strip(),
+        processor=PROCESSORS[processor],
+        storage="float" if is_float else "int",
+        scale=abs(scale),
+        first_frame=first,
+        parameters=params,
+    )
     trial.unit_scale()  # refuse a non-length unit here, with the file's name
     return trial

@@ -25,7 +25,11 @@ from .units import axis_matrix, unit_scale
 
 _I = {j: i for i, j in enumerate(JOINTS)}
 _CANON = {v: k for k, v in CMU_NAMES.items()}
-_UP_TO_Z = {"Z": np.eye(3), "Y": axis_matrix("Y"), "X": np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])}
+_UP_TO_Z = {
+    "Z": np.eye(3),
+    "Y": axis_matrix("Y"),
+    "X": np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),
+}
 
 
 def lab_up_axis(centres: np.ndarray, path: str) -> str:
@@ -33,16 +37,21 @@ def lab_up_axis(centres: np.ndarray, path: str) -> str:
     v = np.median(centres[:, _I["neck"]] - centres[:, _I["pelvis"]], axis=0)
     k = int(np.argmax(np.abs(v)))
     if v[k] <= 0 or abs(v[k]) < 0.7 * np.linalg.norm(v):
-        raise C3dError(path, "cannot tell the lab's up axis (the neck is not above the pelvis); give the up axis")
+        raise C3dError(
+            path, "cannot tell the lab's up axis (the neck is not above the pelvis); give the up axis"
+        )
     return "XYZ"[k]
 
 
 def subject_rest(positions: np.ndarray, name: str) -> Manikin:
     """A standing rest pose with the trial's median segment lengths (anthropometry.py directions)."""
-    lengths = {b: float(np.median(np.linalg.norm(positions[:, _I[b]] - positions[:, _I[a]], axis=-1)))
-               for a, b in LINKS}
-    stature = stature_from_legs(0.5 * (lengths["knee_l"] + lengths["knee_r"]),
-                                0.5 * (lengths["ankle_l"] + lengths["ankle_r"]))
+    lengths = {
+        b: float(np.median(np.linalg.norm(positions[:, _I[b]] - positions[:, _I[a]], axis=-1)))
+        for a, b in LINKS
+    }
+    stature = stature_from_legs(
+        0.5 * (lengths["knee_l"] + lengths["knee_r"]), 0.5 * (lengths["ankle_l"] + lengths["ankle_r"])
+    )
     template = rest_pose(min(max(stature, 1.0), 2.4))
     rest = template.copy()
     for a, b in LINKS:  # LINKS are in tree order: every parent is placed before its children
@@ -54,8 +63,13 @@ def subject_rest(positions: np.ndarray, name: str) -> Manikin:
         raise MarkerSetError(f"{name}: the joint centres do not make a person's skeleton ({exc})") from None
 
 
-def c3d_to_bvh(path: str, *, unit: str | float | None = None, up: str | None = None,
-               marker_map: str | dict[str, str] | None = None) -> tuple[str, dict[str, Any]]:
+def c3d_to_bvh(
+    path: str,
+    *,
+    unit: str | float | None = None,
+    up: str | None = None,
+    marker_map: str | dict[str, str] | None = None,
+) -> tuple[str, dict[str, Any]]:
     """(BVH text, source info) of a C3D trial; C3dError / MarkerSetError name the file."""
     trial = read_c3d(path)
     if unit is not None and str(unit).lower() != "auto":
@@ -81,8 +95,15 @@ def c3d_to_bvh(path: str, *, unit: str | float | None = None, up: str | None = N
     err = np.linalg.norm(fk_world - world[:, order], axis=-1) * 1000.0
     info: dict[str, Any] = {
         **centres.to_dict(),
-        "reader": {"processor": trial.processor, "storage": trial.storage, "units": trial.units,
-                   "scale": trial.scale, "rate": trial.rate, "frames": trial.frames, "points": len(trial.labels)},
+        "reader": {
+            "processor": trial.processor,
+            "storage": trial.storage,
+            "units": trial.units,
+            "scale": trial.scale,
+            "rate": trial.rate,
+            "frames": trial.frames,
+            "points": len(trial.labels),
+        },
         "lab_up": axis,
         "stature": target.stature,
         "fit_mm": {"median": float(np.median(err)), "max": float(err.max())},

@@ -69,52 +69,115 @@ def _norm(label: str) -> str:
 
 # role -> aliases; "{S}" is the side letter (L / R) for the sided roles (role name ends in _{s})
 _PIG = {
-    "asis_{s}": ["{S}ASI"], "psis_{s}": ["{S}PSI"], "sacrum": ["SACR"],
-    "thigh_{s}": ["{S}THI"], "knee_lat_{s}": ["{S}KNE"], "knee_med_{s}": ["{S}KNM", "{S}MKNE"],
-    "tibia_{s}": ["{S}TIB"], "ankle_lat_{s}": ["{S}ANK"], "ankle_med_{s}": ["{S}MMA", "{S}MED"],
-    "heel_{s}": ["{S}HEE"], "toe_{s}": ["{S}TOE"],
-    "c7": ["C7"], "t10": ["T10"], "clav": ["CLAV"], "strn": ["STRN"],
-    "acromion_{s}": ["{S}SHO"], "elbow_lat_{s}": ["{S}ELB"], "wrist_a_{s}": ["{S}WRA"],
-    "wrist_b_{s}": ["{S}WRB"], "head_front_{s}": ["{S}FHD"], "head_back_{s}": ["{S}BHD"],
+    "asis_{s}": ["{S}ASI"],
+    "psis_{s}": ["{S}PSI"],
+    "sacrum": ["SACR"],
+    "thigh_{s}": ["{S}THI"],
+    "knee_lat_{s}": ["{S}KNE"],
+    "knee_med_{s}": ["{S}KNM", "{S}MKNE"],
+    "tibia_{s}": ["{S}TIB"],
+    "ankle_lat_{s}": ["{S}ANK"],
+    "ankle_med_{s}": ["{S}MMA", "{S}MED"],
+    "heel_{s}": ["{S}HEE"],
+    "toe_{s}": ["{S}TOE"],
+    "c7": ["C7"],
+    "t10": ["T10"],
+    "clav": ["CLAV"],
+    "strn": ["STRN"],
+    "acromion_{s}": ["{S}SHO"],
+    "elbow_lat_{s}": ["{S}ELB"],
+    "wrist_a_{s}": ["{S}WRA"],
+    "wrist_b_{s}": ["{S}WRB"],
+    "head_front_{s}": ["{S}FHD"],
+    "head_back_{s}": ["{S}BHD"],
 }
-_CMU = dict(_PIG, **{
-    "asis_{s}": ["{S}FWT"], "psis_{s}": ["{S}BWT"], "sacrum": [], "tibia_{s}": ["{S}SHN"],
-    "mt5_{s}": ["{S}MT5"],
-})
+_CMU = dict(
+    _PIG,
+    **{
+        "asis_{s}": ["{S}FWT"],
+        "psis_{s}": ["{S}BWT"],
+        "sacrum": [],
+        "tibia_{s}": ["{S}SHN"],
+        "mt5_{s}": ["{S}MT5"],
+    },
+)
 _ISB = {
-    "asis_{s}": ["{S}IAS", "{S}ASIS", "{S}ASI"], "psis_{s}": ["{S}IPS", "{S}PSIS", "{S}PSI"],
+    "asis_{s}": ["{S}IAS", "{S}ASIS", "{S}ASI"],
+    "psis_{s}": ["{S}IPS", "{S}PSIS", "{S}PSI"],
     "sacrum": ["SACR", "SACRUM", "SAC"],
     "knee_lat_{s}": ["{S}FLE", "{S}LFE", "{S}LEPI", "{S}KNEL", "{S}LKNE"],
     "knee_med_{s}": ["{S}FME", "{S}MFE", "{S}MEPI", "{S}KNEM", "{S}MKNE"],
     "ankle_lat_{s}": ["{S}FAL", "{S}LMAL", "{S}LM", "{S}ANKL", "{S}LANK"],
     "ankle_med_{s}": ["{S}TAM", "{S}MMAL", "{S}MM", "{S}ANKM", "{S}MANK"],
-    "heel_{s}": ["{S}FCC", "{S}HEEL", "{S}CAL"], "mt1_{s}": ["{S}FM1", "{S}MT1", "{S}MH1"],
-    "mt2_{s}": ["{S}FM2", "{S}MT2", "{S}MH2"], "mt5_{s}": ["{S}FM5", "{S}MT5", "{S}MH5"],
-    "c7": ["CV7", "C7"], "t10": ["TV10", "T10"], "t8": ["TV8", "T8"],
-    "clav": ["SJN", "SNJ", "IJ", "JN", "STER", "CLAV"], "strn": ["SXS", "PX", "XIPH", "XP", "STRN"],
+    "heel_{s}": ["{S}FCC", "{S}HEEL", "{S}CAL"],
+    "mt1_{s}": ["{S}FM1", "{S}MT1", "{S}MH1"],
+    "mt2_{s}": ["{S}FM2", "{S}MT2", "{S}MH2"],
+    "mt5_{s}": ["{S}FM5", "{S}MT5", "{S}MH5"],
+    "c7": ["CV7", "C7"],
+    "t10": ["TV10", "T10"],
+    "t8": ["TV8", "T8"],
+    "clav": ["SJN", "SNJ", "IJ", "JN", "STER", "CLAV"],
+    "strn": ["SXS", "PX", "XIPH", "XP", "STRN"],
     "acromion_{s}": ["{S}SAE", "{S}SAJ", "{S}ACR", "{S}ACRO", "{S}AC", "{S}SHO"],
     "elbow_lat_{s}": ["{S}HLE", "{S}LHE", "{S}ELBL", "{S}LEL", "{S}ELB"],
     "elbow_med_{s}": ["{S}HME", "{S}MHE", "{S}ELBM", "{S}MEL"],
-    "wrist_a_{s}": ["{S}RSP", "{S}RS", "{S}WRA"], "wrist_b_{s}": ["{S}USP", "{S}UHE", "{S}US", "{S}WRB"],
-    "head_front_{s}": ["{S}HDF", "{S}FHD", "{S}HEADF"], "head_back_{s}": ["{S}HDB", "{S}BHD", "{S}HEADB"],
+    "wrist_a_{s}": ["{S}RSP", "{S}RS", "{S}WRA"],
+    "wrist_b_{s}": ["{S}USP", "{S}UHE", "{S}US", "{S}WRB"],
+    "head_front_{s}": ["{S}HDF", "{S}FHD", "{S}HEADF"],
+    "head_back_{s}": ["{S}HDB", "{S}BHD", "{S}HEADB"],
 }
-MARKER_SETS: dict[str, dict[str, list[str]]] = {
-    "Plug-in Gait": _PIG, "CMU 41": _CMU, "ISB anatomical": _ISB}
+MARKER_SETS: dict[str, dict[str, list[str]]] = {"Plug-in Gait": _PIG, "CMU 41": _CMU, "ISB anatomical": _ISB}
 SET_REQUIREMENTS: dict[str, list[tuple[str, ...]]] = {
     # each entry: alternatives (any one present is enough); sided roles listed once with _{s}
-    "Plug-in Gait": [("asis_{s}",), ("psis_{s}", "sacrum"), ("thigh_{s}", "knee_med_{s}"), ("knee_lat_{s}",),
-                     ("tibia_{s}", "ankle_med_{s}"), ("ankle_lat_{s}",), ("toe_{s}",)],
-    "CMU 41": [("asis_{s}",), ("psis_{s}",), ("thigh_{s}",), ("knee_lat_{s}",), ("tibia_{s}",),
-               ("ankle_lat_{s}",), ("toe_{s}",), ("mt5_{s}",)],
-    "ISB anatomical": [("asis_{s}",), ("psis_{s}", "sacrum"), ("knee_lat_{s}",), ("knee_med_{s}",),
-                       ("ankle_lat_{s}",), ("ankle_med_{s}",), ("toe_{s}", "mt1_{s}", "mt2_{s}")],
+    "Plug-in Gait": [
+        ("asis_{s}",),
+        ("psis_{s}", "sacrum"),
+        ("thigh_{s}", "knee_med_{s}"),
+        ("knee_lat_{s}",),
+        ("tibia_{s}", "ankle_med_{s}"),
+        ("ankle_lat_{s}",),
+        ("toe_{s}",),
+    ],
+    "CMU 41": [
+        ("asis_{s}",),
+        ("psis_{s}",),
+        ("thigh_{s}",),
+        ("knee_lat_{s}",),
+        ("tibia_{s}",),
+        ("ankle_lat_{s}",),
+        ("toe_{s}",),
+        ("mt5_{s}",),
+    ],
+    "ISB anatomical": [
+        ("asis_{s}",),
+        ("psis_{s}", "sacrum"),
+        ("knee_lat_{s}",),
+        ("knee_med_{s}",),
+        ("ankle_lat_{s}",),
+        ("ankle_med_{s}",),
+        ("toe_{s}", "mt1_{s}", "mt2_{s}"),
+    ],
 }
 UPPER_REQUIREMENTS: list[tuple[str, ...]] = [
-    ("c7",), ("clav",), ("acromion_{s}",), ("elbow_lat_{s}",), ("wrist_a_{s}", "wrist_b_{s}"),
-    ("head_front_{s}",), ("head_back_{s}",)]
+    ("c7",),
+    ("clav",),
+    ("acromion_{s}",),
+    ("elbow_lat_{s}",),
+    ("wrist_a_{s}", "wrist_b_{s}"),
+    ("head_front_{s}",),
+    ("head_back_{s}",),
+]
 """The trunk, arms and head every set needs (the method's features use the neck and head)."""
-ROLES: tuple[str, ...] = tuple(sorted({c for t in (_PIG, _CMU, _ISB) for r in t for c, _ in (
-    [(r.replace("{s}", s), s) for s in ("l", "r")] if "{s}" in r else [(r, "")])}))
+ROLES: tuple[str, ...] = tuple(
+    sorted(
+        {
+            c
+            for t in (_PIG, _CMU, _ISB)
+            for r in t
+            for c, _ in ([(r.replace("{s}", s), s) for s in ("l", "r")] if "{s}" in r else [(r, "")])
+        }
+    )
+)
 """Every role name a marker map may use (besides canonical joints)."""
 
 
@@ -129,16 +192,21 @@ def parse_marker_map(text: str | dict[str, str] | None) -> dict[str, list[str]]:
     """``"knee_l=LKNE+LKNM, asis_l=L.ASIS"`` (or a dict) -> {role or joint: [labels]}."""
     if not text:
         return {}
-    items = text.items() if isinstance(text, dict) else (
-        p.split("=", 1) if "=" in p else (p, "") for p in re.split(r"[,;\n]", text) if p.strip())
+    items = (
+        text.items()
+        if isinstance(text, dict)
+        else (p.split("=", 1) if "=" in p else (p, "") for p in re.split(r"[,;\n]", text) if p.strip())
+    )
     out: dict[str, list[str]] = {}
     for key, value in items:
         key, value = str(key).strip(), str(value).strip()
         if not value or not key:
             raise MarkerSetError(f"marker map entry {key or value!r}: expected ROLE=LABEL")
         if key not in JOINTS and key not in ROLES:
-            raise MarkerSetError(f"marker map: unknown role {key!r} (a canonical joint such as knee_l, "
-                                 "or a marker role such as asis_l, knee_lat_l, acromion_r)")
+            raise MarkerSetError(
+                f"marker map: unknown role {key!r} (a canonical joint such as knee_l, "
+                "or a marker role such as asis_l, knee_lat_l, acromion_r)"
+            )
         out[key] = [v.strip() for v in value.split("+") if v.strip()]
     return out
 
@@ -158,8 +226,13 @@ class JointCentres:
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return {"marker_set": self.marker_set, "methods": dict(self.methods), "filled": dict(self.filled),
-                "labels": dict(self.labels), "warnings": list(self.warnings)}
+        return {
+            "marker_set": self.marker_set,
+            "methods": dict(self.methods),
+            "filled": dict(self.filled),
+            "labels": dict(self.labels),
+            "warnings": list(self.warnings),
+        }
 
 
 class _Markers:
@@ -205,8 +278,10 @@ class _Markers:
             a, b = max(long, key=lambda r: r[1] - r[0])
             raise MarkerSetError(
                 f"{t.file_name}: marker {label} is missing for {(b - a) / t.rate:.2f} s (frames "
-                f"{t.first_frame + a}-{t.first_frame + b - 1}), longer than the {MAX_GAP_S:g} s that are filled"
-                + (f"; {len(long)} such gaps" if len(long) > 1 else ""))
+                f"{t.first_frame + a}-{t.first_frame + b - 1}), "
+                f"longer than the {MAX_GAP_S:g} s that are filled"
+                + (f"; {len(long)} such gaps" if len(long) > 1 else "")
+            )
         from scipy.interpolate import CubicSpline
 
         good = np.flatnonzero(~missing)
@@ -245,7 +320,7 @@ def _chord(proximal: np.ndarray, lateral: np.ndarray, wand: np.ndarray, delta: f
     v = -(w - np.sum(w * u, axis=-1, keepdims=True) * u)
     v = _unit(v)
     cos_phi = np.clip(delta / np.maximum(d, 1e-9), -1.0, 1.0)
-    sin_phi = np.sqrt(1.0 - cos_phi ** 2)
+    sin_phi = np.sqrt(1.0 - cos_phi**2)
     return lateral + delta * (cos_phi * u + sin_phi * v)
 
 
@@ -287,8 +362,10 @@ def joint_centres(trial: C3dTrial, marker_map: str | dict[str, str] | None = Non
     fname = trial.file_name
     absent = [lab for labels in user.values() for lab in labels if markers.label_index(lab) is None]
     if absent:
-        raise MarkerSetError(f"{fname}: the marker map names labels the file does not have (or that are "
-                             f"never seen): {', '.join(absent)}")
+        raise MarkerSetError(
+            f"{fname}: the marker map names labels the file does not have (or that are "
+            f"never seen): {', '.join(absent)}"
+        )
     chosen, table = None, None
     for name, tbl in MARKER_SETS.items():
         if not _score(markers, tbl, SET_REQUIREMENTS[name]) and not _score(markers, tbl, UPPER_REQUIREMENTS):
@@ -300,18 +377,22 @@ def joint_centres(trial: C3dTrial, marker_map: str | dict[str, str] | None = Non
             miss = _score(markers, MARKER_SETS[lower[0]], UPPER_REQUIREMENTS)
             raise MarkerSetError(
                 f"{fname}: lower-body {lower[0]} marker set; the method needs the trunk, arms and head "
-                f"too (missing {', '.join(miss)})")
+                f"too (missing {', '.join(miss)})"
+            )
         if not user:
             name, miss = detect_marker_set(trial)
             shown = ", ".join(miss[:8]) + (", ..." if len(miss) > 8 else "")
-            raise MarkerSetError(f"{fname}: no recognisable marker set (Plug-in Gait, CMU 41, ISB anatomical); "
-                                 f"closest {name} lacks {shown}; give a marker map")
+            raise MarkerSetError(
+                f"{fname}: no recognisable marker set (Plug-in Gait, CMU 41, ISB anatomical); "
+                f"closest {name} lacks {shown}; give a marker map"
+            )
         chosen, table = "marker map", _ISB
     return _compute(trial, markers, chosen, table, user)
 
 
-def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str, list[str]],
-             user: dict[str, list[str]]) -> JointCentres:
+def _compute(
+    trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str, list[str]], user: dict[str, list[str]]
+) -> JointCentres:
     fname = trial.file_name
     labels_used: dict[str, str] = {}
 
@@ -329,8 +410,9 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
                     break
         if i is None:
             if required:
-                raise MarkerSetError(f"{fname}: no marker for {name} ({set_name}); map it (--marker-map "
-                                     f"{name}=LABEL)")
+                raise MarkerSetError(
+                    f"{fname}: no marker for {name} ({set_name}); map it (--marker-map " f"{name}=LABEL)"
+                )
             return None
         labels_used[name] = trial.labels[i]
         return markers.series(i)
@@ -371,16 +453,19 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
             hy = (1.0 if s == "l" else -1.0) * (0.5 * inter - c * math.sin(theta))
             hz = -c * math.cos(theta) * math.cos(beta) - (troc + radius) * math.sin(beta)
             hips[s] = origin + hx * x + hy * y + hz * z
-        methods["hip"] = (f"Davis et al. 1991 (Plug-in Gait): leg length {leg_l:.0f}/{leg_r:.0f} mm, "
-                          f"inter-ASIS {inter:.0f} mm, marker radius {radius:.1f} mm")
+        methods["hip"] = (
+            f"Davis et al. 1991 (Plug-in Gait): leg length {leg_l:.0f}/{leg_r:.0f} mm, "
+            f"inter-ASIS {inter:.0f} mm, marker radius {radius:.1f} mm"
+        )
     else:
         for s in ("l", "r"):
             hx = -0.24 * depth - 9.9
             hz = -0.30 * width - 10.9
             hy = (1.0 if s == "l" else -1.0) * (0.33 * width + 7.3)
             hips[s] = origin + hx * x + hy * y + hz * z
-        methods["hip"] = (f"Harrington et al. 2007: pelvis width {width:.0f} mm, depth {depth:.0f} mm"
-                          + (" (waist markers as ASIS/PSIS)" if set_name == "CMU 41" else ""))
+        methods["hip"] = f"Harrington et al. 2007: pelvis width {width:.0f} mm, depth {depth:.0f} mm" + (
+            " (waist markers as ASIS/PSIS)" if set_name == "CMU 41" else ""
+        )
     for s in ("l", "r"):
         joint(f"hip_{s}", lambda s=s: j.__setitem__(f"hip_{s}", hips[s]))
     joint("pelvis", lambda: j.__setitem__("pelvis", 0.5 * (j["hip_l"] + j["hip_r"])))
@@ -396,6 +481,7 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
         return value, f"{value:.0f} mm assumed"
 
     for s in ("l", "r"):
+
         def knee(s=s):
             lat, med = role(f"knee_lat_{s}"), role(f"knee_med_{s}", False)
             if med is not None:
@@ -404,7 +490,9 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
             else:
                 w, how = width_of("KNEEWIDTH", s, "knee_width")
                 j[f"knee_{s}"] = _chord(j[f"hip_{s}"], lat, role(f"thigh_{s}"), 0.5 * w + radius)
-                methods["knee"] = f"Plug-in Gait chord (hip centre, knee marker, thigh wand), knee width {how}"
+                methods["knee"] = (
+                    f"Plug-in Gait chord (hip centre, knee marker, thigh wand), knee width {how}"
+                )
 
         def ankle(s=s):
             lat, med = role(f"ankle_lat_{s}"), role(f"ankle_med_{s}", False)
@@ -414,7 +502,9 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
             else:
                 w, how = width_of("ANKLEWIDTH", s, "ankle_width")
                 j[f"ankle_{s}"] = _chord(j[f"knee_{s}"], lat, role(f"tibia_{s}"), 0.5 * w + radius)
-                methods["ankle"] = f"Plug-in Gait chord (knee centre, ankle marker, tibia wand), ankle width {how}"
+                methods["ankle"] = (
+                    f"Plug-in Gait chord (knee centre, ankle marker, tibia wand), ankle width {how}"
+                )
 
         def toe(s=s):
             t = role(f"toe_{s}", False)
@@ -443,15 +533,22 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
         front = role("strn", False)
         if back_m is not None and front is not None:
             j["chest"] = 0.5 * (back_m + front)
-            methods["chest"] = f"mid-point of {labels_used.get('t10', labels_used.get('t8'))} and {labels_used['strn']}"
+            methods["chest"] = (
+                f"mid-point of {labels_used.get('t10', labels_used.get('t8'))} and {labels_used['strn']}"
+            )
         else:
             j["chest"] = j["pelvis"] + (0.175 / 0.295) * (j["neck"] - j["pelvis"])
             methods["chest"] = "on the pelvis-neck line (anthropometry.py proportions)"
 
     joint("neck", neck)
     joint("chest", chest)
-    joint("spine", lambda: (j.__setitem__("spine", j["pelvis"] + (0.075 / 0.175) * (j["chest"] - j["pelvis"])),
-                            methods.__setitem__("spine", "3/7 of the way from the pelvis to the chest")))
+    joint(
+        "spine",
+        lambda: (
+            j.__setitem__("spine", j["pelvis"] + (0.075 / 0.175) * (j["chest"] - j["pelvis"])),
+            methods.__setitem__("spine", "3/7 of the way from the pelvis to the chest"),
+        ),
+    )
     thorax_up = _unit(j["neck"] - j["chest"])
 
     def head():
@@ -468,6 +565,7 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
         joint("head_top", lambda: j.__setitem__("head_top", j["head"] + 0.95 * (j["head"] - j["neck"])))
 
     for s in ("l", "r"):
+
         def shoulder(s=s):
             off, how = width_of("SHOULDEROFFSET", s, "shoulder_offset")
             j[f"shoulder_{s}"] = role(f"acromion_{s}") - (off + radius) * thorax_up
@@ -476,8 +574,11 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
         def wrist(s=s):
             a, b = role(f"wrist_a_{s}", False), role(f"wrist_b_{s}", False)
             j[f"wrist_{s}"] = a if b is None else b if a is None else 0.5 * (a + b)
-            methods["wrist"] = "mid-point of the wrist markers (styloids)" if a is not None and b is not None \
+            methods["wrist"] = (
+                "mid-point of the wrist markers (styloids)"
+                if a is not None and b is not None
                 else "the one wrist marker"
+            )
 
         def elbow(s=s):
             lat, med = role(f"elbow_lat_{s}"), role(f"elbow_med_{s}", False)
@@ -491,7 +592,9 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
             # the flexion axis: upper x fore points medially on the left arm, laterally on the right
             normal = (1.0 if s == "l" else -1.0) * np.cross(upper, fore)
             sin_bend = np.linalg.norm(normal, axis=-1, keepdims=True) / np.maximum(
-                np.linalg.norm(upper, axis=-1, keepdims=True) * np.linalg.norm(fore, axis=-1, keepdims=True), 1e-9)
+                np.linalg.norm(upper, axis=-1, keepdims=True) * np.linalg.norm(fore, axis=-1, keepdims=True),
+                1e-9,
+            )
             a, b = role(f"wrist_a_{s}", False), role(f"wrist_b_{s}", False)
             if a is not None and b is not None:  # nearly straight arm: the wrist bar (radial -> ulnar)
                 bar = b - a
@@ -511,7 +614,15 @@ def _compute(trial: C3dTrial, markers: _Markers, set_name: str, table: dict[str,
     bad = ~np.all(np.isfinite(pos), axis=-1)
     if bad.any():
         f, k = np.argwhere(bad)[0]
-        raise MarkerSetError(f"{fname}: the {JOINTS[k]} centre cannot be computed at frame "
-                             f"{trial.first_frame + f} ({int(bad.any(axis=1).sum())} frames)")
-    return JointCentres(positions=pos, marker_set=set_name, methods=methods, filled=dict(markers.filled),
-                        labels=labels_used, warnings=warnings)
+        raise MarkerSetError(
+            f"{fname}: the {JOINTS[k]} centre cannot be computed at frame "
+            f"{trial.first_frame + f} ({int(bad.any(axis=1).sum())} frames)"
+        )
+    return JointCentres(
+        positions=pos,
+        marker_set=set_name,
+        methods=methods,
+        filled=dict(markers.filled),
+        labels=labels_used,
+        warnings=warnings,
+    )
