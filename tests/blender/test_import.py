@@ -325,7 +325,7 @@ def test_empty_folder_and_missing_file(library, fresh_scene, tmp_path):
     before = _counts()
     empty = tmp_path / "nothing_here"
     empty.mkdir()
-    with pytest.raises(library.LibraryError, match="nothing_here: folder has no .bvh files"):
+    with pytest.raises(library.LibraryError, match="nothing_here: folder has no .bvh/.c3d files"):
         library.import_motions(fresh_scene, [str(empty)])
     with pytest.raises(library.LibraryError, match="gone.bvh: file not found"):
         library.import_motions(fresh_scene, [str(tmp_path / "gone.bvh")])

@@ -57,7 +57,7 @@ def test_inspect_options_and_errors(tmp_path, capsys):
     empty = tmp_path / "empty_folder"
     empty.mkdir()
     assert main(["inspect", str(empty)]) == 1
-    assert "empty_folder: folder has no .bvh files" in capsys.readouterr().err
+    assert "empty_folder: folder has no .bvh/.c3d files" in capsys.readouterr().err
     assert main(["inspect", str(good), "--up", "X"]) == 2  # argparse refuses it
 
 

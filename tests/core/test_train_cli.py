@@ -248,7 +248,7 @@ def test_empty_folder_is_named_as_typed(tmp_path, capsys, monkeypatch):
     (tmp_path / "takes" / "none_here" / "notes.txt").write_text("no motion")
     monkeypatch.chdir(tmp_path)
     err = _fails(capsys, os.path.join("takes", "none_here"), "--out", "m.json")
-    assert err.endswith(f"train: error: {os.path.join('takes', 'none_here')}: folder has no .bvh files "
+    assert err.endswith(f"train: error: {os.path.join('takes', 'none_here')}: folder has no .bvh/.c3d files "
                         "(its sub-folders were searched too)")
 
 
