@@ -180,7 +180,7 @@ def test_output_folder_missing(clips, tmp_path, capsys):
 def test_empty_folder(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     err = _fails(capsys, tmp_path / "empty", "--out", tmp_path / "m.json")
-    assert "empty" in err and "no .bvh files" in err
+    assert "empty" in err and "no .bvh/.c3d files" in err
 
 
 def test_missing_file(tmp_path, capsys):
