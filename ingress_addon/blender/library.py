@@ -58,6 +58,8 @@ from ..core.io.units import Offset
 from ..core.io.units import placement_matrix as core_placement
 
 MARKER_PATTERN = re.compile(r"^\s*E([1-8])(?![0-9])")
+SOURCE_PROP = "ingress_source"
+"""Custom property on C3D / scene-action motions: JSON of the marker set and joint-centre methods."""
 SKELETON_PROP = "ingress_skeleton"
 """Custom property on library armature objects: hash of the skeleton they were built for."""
 
@@ -619,15 +621,27 @@ def _import_one(context, capture: Capture) -> tuple[bpy.types.Object, bpy.types.
     before = _snapshot()
     up = capture.conversion.up
     forward, up_axis = ("-Z", "Y") if up == "Y" else ("Y", "Z")
+    bvh_path, tmp_dir = capture.path, None
+    if capture.bvh_text is not None:  # a C3D trial or a scene action: its canonical-skeleton BVH
+        import shutil
+        import tempfile
+
+        tmp_dir = tempfile.mkdtemp(prefix="ingress-bvh-")
+        bvh_path = os.path.join(tmp_dir, capture.clip.name + ".bvh")
+        with open(bvh_path, "w", encoding="ascii") as fh:
+            fh.write(capture.bvh_text)
     try:
         result = bpy.ops.import_anim.bvh(
-            filepath=capture.path, global_scale=capture.conversion.scale, axis_forward=forward,
+            filepath=bvh_path, global_scale=capture.conversion.scale, axis_forward=forward,
             axis_up=up_axis, rotate_mode="NATIVE", frame_start=1, use_fps_scale=False,
             update_scene_fps=False, update_scene_duration=False, use_cyclic=False, target="ARMATURE",
         )
     except Exception as exc:
         _remove_new(before)
         raise LibraryError(f"{capture.file_name}: Blender's BVH importer failed ({exc})") from None
+    finally:
+        if tmp_dir is not None:
+            shutil.rmtree(tmp_dir, ignore_errors=True)
     new_objects = [ob for ob in set(bpy.data.objects) - before["objects"] if ob.type == "ARMATURE"]
     new_actions = list(set(bpy.data.actions) - before["actions"])
     if "FINISHED" not in result or len(new_objects) != 1 or len(new_actions) != 1:
@@ -688,16 +702,18 @@ def _fill_metadata(action: bpy.types.Action, ob: bpy.types.Object, capture: Capt
     ing.skeleton_key = key
     ing.armature = ob
     ing.warnings = "\n".join(capture.warnings)
+    if capture.source_info is not None:  # C3D / scene action: marker set and joint-centre methods
+        action[SOURCE_PROP] = json.dumps(capture.source_info)
     _store_detection(action, _sidecar_events(capture, events) or capture.events)
 
 
 def check_files(paths, *, layout=None, unit=None, up=None, offset=None, overrides=None,
-                facing="auto") -> list[Capture]:
+                facing="auto", marker_map=None) -> list[Capture]:
     """Read and check every file with the core; LibraryError naming the first bad one."""
     try:
         files = list_motion_files(paths)
         return [load_capture(p, layout=layout, unit=unit, up=up, offset=offset, overrides=overrides,
-                             facing=facing) for p in files]
+                             facing=facing, marker_map=marker_map) for p in files]
     except CaptureError as exc:
         raise LibraryError(str(exc)) from None
 
@@ -716,6 +732,8 @@ def import_motions(
     activate: bool = True,
     events: str = "detect",
     progress=None,
+    marker_map: str | None = None,
+    captures: list[Capture] | None = None,
 ) -> list[bpy.types.Action]:
     """Import motion files (or folders of them) into the library; returns the new actions.
 
@@ -740,8 +758,9 @@ def import_motions(
             raise LibraryError(str(exc)) from None
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
-    captures = check_files(list(paths), layout=layout, unit=unit, up=up, offset=offset,
-                           overrides=overrides, facing=facing)
+    if captures is None:  # (captures given: already read and checked, e.g. scene actions)
+        captures = check_files(list(paths), layout=layout, unit=unit, up=up, offset=offset,
+                               overrides=overrides, facing=facing, marker_map=marker_map)
     total = 2 * len(captures)
     if progress is not None:
         progress(len(captures), total)

@@ -60,18 +60,18 @@ def _active_action(context):
 
 
 class INGRESS_OT_import_motions(bpy.types.Operator, ImportHelper):
-    """Import captured motions (BVH files or a folder of them) into the motion library, with events"""
+    """Import captured motions (BVH or C3D files, or a folder of them) into the motion library"""
 
     bl_idname = "ingress.import_motions"
     bl_label = "Import Motions"
     bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".bvh"
-    filter_glob: StringProperty(default="*.bvh", options={"HIDDEN"})
+    filter_glob: StringProperty(default="*.bvh;*.c3d", options={"HIDDEN"})
     files: CollectionProperty(type=bpy.types.OperatorFileListElement, options={"HIDDEN", "SKIP_SAVE"})
     directory: StringProperty(subtype="DIR_PATH", options={"HIDDEN", "SKIP_SAVE"})
     whole_folder: BoolProperty(name="Whole Folder", default=False,
-                               description="Import every .bvh file of the folder, not only the selected")
+                               description="Import every .bvh and .c3d file of the folder")
     unit: EnumProperty(name="Unit", items=UNIT_ITEMS, default="AUTO",
                        description="Length unit of the files")
     up_axis: EnumProperty(name="Up Axis", items=UP_ITEMS, default="AUTO", description="Up axis of the files")
@@ -87,6 +87,9 @@ class INGRESS_OT_import_motions(bpy.types.Operator, ImportHelper):
                          description="Where the 8 events come from")
     overrides: StringProperty(name="Joint Map", default="",
                               description="Joint mapping for unknown names, e.g. 'knee_l=LKnee,knee_r=RKnee'")
+    marker_map: StringProperty(name="Marker Map", default="",
+                               description="C3D marker roles for unrecognised marker sets, "
+                                           "e.g. 'asis_l=LASIS,knee_l=LKNE+LKNM'")
 
     def draw(self, context):
         layout = self.layout
@@ -101,6 +104,7 @@ class INGRESS_OT_import_motions(bpy.types.Operator, ImportHelper):
         layout.prop(self, "strategy")
         layout.prop(self, "events")
         layout.prop(self, "overrides")
+        layout.prop(self, "marker_map")
 
     def _paths(self) -> list[str]:
         folder = self.directory or os.path.dirname(self.filepath)
@@ -144,7 +148,7 @@ class INGRESS_OT_import_motions(bpy.types.Operator, ImportHelper):
                 up=None if self.up_axis == "AUTO" else self.up_axis,
                 offset=offset, overrides=self.overrides or None, strategy=self.strategy or None,
                 events=self.events,
-                progress=progress,
+                progress=progress, marker_map=self.marker_map or None,
             )
         except (library.LibraryError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))

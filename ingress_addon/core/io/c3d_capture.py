@@ -63,6 +63,48 @@ def subject_rest(positions: np.ndarray, name: str) -> Manikin:
         raise MarkerSetError(f"{name}: the joint centres do not make a person's skeleton ({exc})") from None
 
 
+def joints_to_bvh(world: np.ndarray, fps: float, name: str, path: str = "") -> tuple[str, dict[str, Any]]:
+    """(BVH text, {"stature", "fit_mm"}) of (F, JOINTS, 3) joint positions (metres, Z up): the
+    subject's own rest skeleton (median lengths) aimed at the joints frame by frame."""
+    target = subject_rest(world, name)
+    text = bvh_text(world, fps, target)
+    clip = parse_bvh(text, path or name)
+    fk = clip.world_positions(end_sites=False) / 100.0
+    fk_world = fk @ C_WORLD_TO_BVH  # BVH (cm, Y up) -> world (m, Z up): inverse of the orthogonal map
+    order = [_I[_CANON[n]] for n in clip.names]
+    err = np.linalg.norm(fk_world - world[:, order], axis=-1) * 1000.0
+    fit = {"median": float(np.median(err)), "max": float(err.max())}
+    return text, {"stature": target.stature, "fit_mm": fit}
+
+
+def capture_from_joints(world: np.ndarray, fps: float, name: str, *, source_info: dict[str, Any],
+                        layout=None, strategy: str = "", subject: str = "", detect: bool = True):
+    """A library Capture of joint positions that come from elsewhere (a scene's armature): the
+    same BVH route as a C3D trial, so the library treats both alike.  `name` names the motion."""
+    from ..car import layout as core_layout
+    from .capture import Capture
+    from .naming import map_clip
+    from .units import convert_motion
+
+    text, fit = joints_to_bvh(np.asarray(world, float), fps, name)
+    clip = parse_bvh(text, name)
+    mapping = map_clip(clip)
+    motion, conversion = convert_motion(clip, mapping, "cm", "Y", None, "auto")
+    info = {**source_info, **fit}
+    conversion.warnings[:0] = list(info.get("warnings", []))
+    chosen = core_layout.validate(layout) if layout is not None else next(iter(core_layout.PRESETS.values()))
+    sidecar = {"strategy": strategy, "subject": subject}
+    capture = Capture(path=name, clip=clip, mapping=mapping, conversion=conversion, motion=motion,
+                      layout=chosen, layout_source="given" if layout is not None else "default",
+                      sidecar=sidecar, warnings=list(conversion.warnings), bvh_text=text, source_info=info)
+    motion.meta.update(layout=chosen.to_dict(), strategy=strategy, subject=subject, source=info)
+    if detect:
+        from ..feature.events import detect_events
+
+        capture.events = detect_events(motion, chosen)
+    return capture
+
+
 def c3d_to_bvh(
     path: str,
     *,
@@ -86,13 +128,7 @@ def c3d_to_bvh(
     if axis not in _UP_TO_Z:
         raise C3dError(path, f"unknown up axis {up!r}; use X, Y or Z")
     world = np.einsum("ij,fpj->fpi", _UP_TO_Z[axis], lab)
-    target = subject_rest(world, trial.file_name)
-    text = bvh_text(world, trial.rate, target)
-    clip = parse_bvh(text, path)
-    fk = clip.world_positions(end_sites=False) / 100.0
-    fk_world = fk @ C_WORLD_TO_BVH  # BVH (cm, Y up) -> world (m, Z up): inverse of the orthogonal map
-    order = [_I[_CANON[n]] for n in clip.names]
-    err = np.linalg.norm(fk_world - world[:, order], axis=-1) * 1000.0
+    text, fit = joints_to_bvh(world, trial.rate, trial.file_name, path)
     info: dict[str, Any] = {
         **centres.to_dict(),
         "reader": {
@@ -105,8 +141,7 @@ def c3d_to_bvh(
             "points": len(trial.labels),
         },
         "lab_up": axis,
-        "stature": target.stature,
-        "fit_mm": {"median": float(np.median(err)), "max": float(err.max())},
+        **fit,
     }
     if centres.filled:
         gaps = ", ".join(f"{k} {v}" for k, v in sorted(centres.filled.items()))
