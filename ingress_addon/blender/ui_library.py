@@ -67,6 +67,7 @@ class INGRESS_PT_library(SubPanel, bpy.types.Panel):
         row.template_list("INGRESS_UL_motions", "", bpy.data, "actions", lib, "active_index", rows=4)
         col = row.column(align=True)
         col.operator("ingress.import_motions", text="", icon="IMPORT")
+        col.operator("ingress.add_scene_action", text="", icon="ARMATURE_DATA")
         col.operator("ingress.remove_motion", text="", icon="REMOVE")
         flagged = sum(1 for a in motions if a.ingress.problems)
         layout.label(text=f"{len(motions)} motions, {flagged} flagged (kept out of training)"

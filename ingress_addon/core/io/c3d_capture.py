@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..body.manikin import Manikin, ManikinError, rest_pose, stature_from_legs
+from ..body.pose_fit import segment_rotations
 from ..body.skeleton import CMU_NAMES, JOINTS, LINKS
 from .bvh import parse_bvh
 from .bvh_export import C_WORLD_TO_BVH, bvh_text
@@ -43,8 +44,15 @@ def lab_up_axis(centres: np.ndarray, path: str) -> str:
     return "XYZ"[k]
 
 
+RIGID_PARENTS = ("pelvis", "chest")
+"""Segments with several children (hips and lumbar joint; neck and shoulders): their children's
+rest offsets are the trial's mean offsets in the segment's own frame, so that forward kinematics
+puts them back where they were (a single-child segment points at its child and needs only a length)."""
+
+
 def subject_rest(positions: np.ndarray, name: str) -> Manikin:
-    """A standing rest pose with the trial's median segment lengths (anthropometry.py directions)."""
+    """A standing rest pose of the trial's subject: median segment lengths along anthropometry.py's
+    directions, and the pelvis and chest children at their mean offsets in that segment's frame."""
     lengths = {
         b: float(np.median(np.linalg.norm(positions[:, _I[b]] - positions[:, _I[a]], axis=-1)))
         for a, b in LINKS
@@ -53,10 +61,22 @@ def subject_rest(positions: np.ndarray, name: str) -> Manikin:
         0.5 * (lengths["knee_l"] + lengths["knee_r"]), 0.5 * (lengths["ankle_l"] + lengths["ankle_r"])
     )
     template = rest_pose(min(max(stature, 1.0), 2.4))
+    # segment_rotations(., template) = pose frame @ template frame^T: undoing it expresses an offset
+    # in template-frame coordinates; the mean (not the median: it keeps the frame's defining
+    # vectors exact) of those is the rest offset whose frame is the template's
+    rot = segment_rotations(positions, template)
+    local: dict[str, np.ndarray] = {}
+    for a, b in LINKS:
+        if a in RIGID_PARENTS:
+            d = positions[:, _I[b]] - positions[:, _I[a]]
+            local[b] = np.mean(np.einsum("fji,fj->fi", rot[:, _I[a]], d), axis=0)
     rest = template.copy()
     for a, b in LINKS:  # LINKS are in tree order: every parent is placed before its children
-        d = template[_I[b]] - template[_I[a]]
-        rest[_I[b]] = rest[_I[a]] + d / np.linalg.norm(d) * lengths[b]
+        if b in local:
+            rest[_I[b]] = rest[_I[a]] + local[b]
+        else:
+            d = template[_I[b]] - template[_I[a]]
+            rest[_I[b]] = rest[_I[a]] + d / np.linalg.norm(d) * lengths[b]
     try:
         return Manikin.from_rest(rest, name=name)
     except ManikinError as exc:

@@ -1,0 +1,145 @@
+"""C3D trials and scene actions into the library with the real bpy: a Plug-in Gait trial and a
+second vendor's trial from the sidebar operator, and motions exported with Blender's own FBX and
+glTF exporters, imported with Blender's importers and added with "Add Scene Action"."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import addon_utils
+import bpy
+import numpy as np
+import pytest
+
+from ingress_addon.core.body.skeleton import EVENTS, JOINTS
+
+pytestmark = pytest.mark.usefixtures("addon")
+
+REPO = Path(__file__).resolve().parents[2]
+C3D = REPO / "tests" / "data" / "c3d"
+CLIP = REPO / "sample_data" / "clips" / "car1_small_wagon_A_head_first_F05_t0.bvh"
+
+
+@pytest.fixture
+def library():
+    from ingress_addon.blender import library
+
+    return library
+
+
+def _counts() -> dict[str, int]:
+    return {"objects": len(bpy.data.objects), "armatures": len(bpy.data.armatures),
+            "actions": len(bpy.data.actions)}
+
+
+def _joints(library, action) -> np.ndarray:
+    m = library.motion_positions(action)
+    return np.stack([m.positions[:, m.joints.index(j)] for j in JOINTS if j != "head_top"], axis=1)
+
+
+@pytest.mark.parametrize("name, marker_set", [("RoboStatic.c3d", "Plug-in Gait"),
+                                               ("Qualisys.c3d", "ISB anatomical")])
+def test_c3d_import_operator(library, name, marker_set):
+    result = bpy.ops.ingress.import_motions(filepath=str(C3D / name), files=[{"name": name}],
+                                            directory=str(C3D))
+    assert result == {"FINISHED"}
+    (action,) = library.library_actions()
+    info = json.loads(action[library.SOURCE_PROP])
+    assert info["marker_set"] == marker_set and "hip" in info["methods"]
+    core = __import__("ingress_addon.core.io.capture", fromlist=["load_capture"]).load_capture(C3D / name)
+    motion = library.motion_positions(action)
+    assert motion.positions.shape[0] == core.motion.positions.shape[0]
+    k = [core.motion.joints.index(j) for j in motion.joints]
+    assert np.max(np.abs(motion.positions - core.motion.positions[:, k])) < 1e-3
+    assert set(library.event_frames(action)) == set(EVENTS)
+
+
+def test_bad_c3d_leaves_scene_unchanged(library, tmp_path):
+    bad = tmp_path / "cut.c3d"
+    bad.write_bytes((C3D / "Qualisys.c3d").read_bytes()[:50_000])
+    before = _counts()
+    with pytest.raises(RuntimeError, match=r"cut\.c3d: truncated: 340 frames announced"):
+        bpy.ops.ingress.import_motions(filepath=str(bad), files=[{"name": bad.name}], directory=str(tmp_path))
+    assert _counts() == before
+
+
+def _library_motion(library):
+    (action,) = library.import_motions(bpy.context, [CLIP])
+    return action, action.ingress.armature
+
+
+def _select_only(ob) -> None:
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    ob.select_set(True)
+    bpy.context.view_layer.objects.active = ob
+
+
+def _round_trip(library, tmp_path, fmt: str):
+    original, rig = _library_motion(library)
+    library.set_active_motion(bpy.context.scene, original)
+    _select_only(rig)
+    before = set(bpy.data.objects)
+    if fmt == "fbx":
+        addon_utils.enable("io_scene_fbx", default_set=True)
+        path = tmp_path / "motion.fbx"
+        bpy.ops.export_scene.fbx(filepath=str(path), use_selection=True, object_types={"ARMATURE"},
+                                 bake_anim=True, add_leaf_bones=False, bake_anim_use_all_actions=False,
+                                 bake_anim_use_nla_strips=False)
+        bpy.ops.import_scene.fbx(filepath=str(path))
+    else:
+        addon_utils.enable("io_scene_gltf2", default_set=True)
+        path = tmp_path / "motion.glb"
+        bpy.ops.export_scene.gltf(filepath=str(path), use_selection=True, export_format="GLB",
+                                  export_animations=True)
+        bpy.ops.import_scene.gltf(filepath=str(path))
+    imported = [o for o in set(bpy.data.objects) - before if o.type == "ARMATURE"]
+    assert len(imported) == 1
+    _select_only(imported[0])
+    return original, imported[0]
+
+
+@pytest.mark.parametrize("fmt", ["fbx", "gltf"])
+def test_exported_motion_comes_back(library, tmp_path, fmt):
+    original, ob = _round_trip(library, tmp_path, fmt)
+    result = bpy.ops.ingress.add_scene_action(strategy="A_head_first", subject="F05")
+    assert result == {"FINISHED"}
+    added = [a for a in library.library_actions() if a != original]
+    assert len(added) == 1
+    new = added[0]
+    assert new.ingress.strategy == "A_head_first" and new.ingress.subject == "F05"
+    a, b = _joints(library, original), _joints(library, new)
+    n = min(len(a), len(b))
+    err = np.linalg.norm(a[:n] - b[:n], axis=-1) * 1000.0
+    print(f"{fmt} round trip: joints median {np.median(err):.2f} mm, max {err.max():.2f} mm over {n} frames")
+    assert abs(len(a) - len(b)) <= 1
+    assert np.median(err) < 2.0 and err.max() < 10.0
+    ev_a, ev_b = library.event_frames(original), library.event_frames(new)
+    assert all(ev_a[e] is not None and ev_b[e] is not None and abs(ev_a[e] - ev_b[e]) <= 1 for e in EVENTS), \
+        (ev_a, ev_b)
+
+
+def test_scene_action_refusals(library):
+    before = _counts()
+    arm = bpy.data.armatures.new("Bare")
+    ob = bpy.data.objects.new("Bare", arm)
+    bpy.context.scene.collection.objects.link(ob)
+    _select_only(ob)
+    bpy.ops.object.mode_set(mode="EDIT")
+    bone = arm.edit_bones.new("Stick")
+    bone.tail = (0.0, 0.0, 1.0)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    ob.animation_data_create()
+    ob.animation_data.action = bpy.data.actions.new("Empty")
+    counts = _counts()
+    with pytest.raises(library.LibraryError, match="Bare: action 'Empty' has no keys"):
+        from ingress_addon.blender.ops_scene_action import add_scene_actions
+
+        add_scene_actions(bpy.context, [ob])
+    ob.pose.bones["Stick"].keyframe_insert("location", frame=1)
+    ob.pose.bones["Stick"].keyframe_insert("location", frame=5)
+    with pytest.raises(library.LibraryError, match="Bare: no joint found for spine, chest"):
+        add_scene_actions(bpy.context, [ob])
+    assert _counts() == counts and not library.library_actions()
+    assert before["objects"] + 1 == counts["objects"]
