@@ -126,6 +126,16 @@ def test_isb_set_second_vendor(c3d_dir):
     assert capture.events is not None and set(capture.events.frames) == set(EVENTS)
 
 
+def test_cmu_41_set(c3d_dir):
+    t = read_c3d(c3d_dir / "85_02.c3d")
+    assert t.labels[0] == "Male:LFWT" and t.rate == 120.0
+    capture = load_capture(c3d_dir / "85_02.c3d")
+    info = capture.source_info
+    assert info["marker_set"] == "CMU 41" and "waist markers as ASIS/PSIS" in info["methods"]["hip"]
+    assert info["fit_mm"]["median"] < 15.0  # a jumping trial: the rigid skeleton vs soft-tissue scatter
+    assert 1.4 < capture.conversion.stature < 2.0
+
+
 def _rewrite(tmp_path, trial, labels=None, points=None, missing=None, **kw) -> str:
     pts = trial.points if points is None else points
     miss = np.isnan(pts[..., 0]) if missing is None else missing

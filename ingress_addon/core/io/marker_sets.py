@@ -30,9 +30,10 @@ Joint centres (every length in millimetres while computing, metres out):
   marker moved medially along the elbow axis by half the elbow width plus the marker radius;
   wrist: mid-styloids (LWRA/LWRB);
 * neck: mid-point of C7 and the jugular notch (CLAV); chest: mid-point of T10 and the sternum
-  marker (or T8 / xiphoid); spine: 3/7 of the way from the pelvis to the chest (the lumbar joint
-  of anthropometry.py); head and head_top: on the line from the neck through the head markers'
-  centre, at 0.8 and 1.46 of that distance (the head joint and the vertex of anthropometry.py's
+  marker (or T8 / xiphoid); spine: fixed in the pelvis frame where anthropometry.py puts the
+  lumbar joint (0.75 hip spacings up, 0.2 back); head and head_top: on the line from the neck
+  through the head markers' centre, at 0.8 and 1.46 of that distance (the head joint and the
+  vertex of anthropometry.py's
   proportions, the markers being at forehead level).  The trunk and head placements are choices
   of this add-on, stated in the result's `methods`.
 
@@ -542,13 +543,15 @@ def _compute(
 
     joint("neck", neck)
     joint("chest", chest)
-    joint(
-        "spine",
-        lambda: (
-            j.__setitem__("spine", j["pelvis"] + (0.075 / 0.175) * (j["chest"] - j["pelvis"])),
-            methods.__setitem__("spine", "3/7 of the way from the pelvis to the chest"),
-        ),
-    )
+    def spine():
+        # fixed in the pelvis frame (a rigid pelvis carries it, as the skeleton's pelvis does):
+        # anthropometry.py's lumbar joint, 0.075 H up and 0.020 H back from the mid-hip, with the
+        # hip spacing 0.100 H as the measure of H
+        spacing = np.linalg.norm(j["hip_l"] - j["hip_r"], axis=-1, keepdims=True)
+        j["spine"] = j["pelvis"] + spacing * (0.75 * z - 0.20 * x)
+        methods["spine"] = "fixed in the pelvis: 0.75 hip spacings up and 0.2 back from the mid-hip"
+
+    joint("spine", spine)
     thorax_up = _unit(j["neck"] - j["chest"])
 
     def head():
