@@ -143,3 +143,26 @@ def test_scene_action_refusals(library):
         add_scene_actions(bpy.context, [ob])
     assert _counts() == counts and not library.library_actions()
     assert before["objects"] + 1 == counts["objects"]
+
+
+def test_bone_constraints_are_evaluated(library, tmp_path):
+    """A Copy Location (with offset) on the root bone moves the evaluated pose but no F-curve:
+    the added motion follows the evaluated pose."""
+    original, ob = _round_trip(library, tmp_path, "gltf")
+    root = next(b for b in ob.data.bones if b.parent is None)
+    target = bpy.data.objects.new("Shift", None)
+    bpy.context.scene.collection.objects.link(target)
+    target.location = (0.25, 0.0, 0.0)
+    con = ob.pose.bones[root.name].constraints.new("COPY_LOCATION")
+    con.target, con.use_offset = target, True
+    con.target_space = con.owner_space = "WORLD"
+    _select_only(ob)
+    from ingress_addon.blender.ops_scene_action import add_scene_actions
+
+    (new,) = add_scene_actions(bpy.context, [ob])
+    info = json.loads(new[library.SOURCE_PROP])
+    assert "bone constraints included" in info["methods"]["joints"]
+    a, b = _joints(library, original), _joints(library, new)
+    n = min(len(a), len(b))
+    shift = b[:n] - a[:n]
+    assert np.allclose(np.median(shift.reshape(-1, 3), axis=0), (0.25, 0.0, 0.0), atol=0.002)
