@@ -21,7 +21,8 @@ from ..core.car import layout as core_layout
 from ..core.synthesis.synthesizer import SynthesisError, load_model, synthesize_at
 from . import CliError
 
-OUT_TYPES = (".bvh", ".blend")
+OUT_TYPES = (".bvh", ".blend", ".fbx", ".glb")
+""".fbx / .glb go through Blender's own exporters (need Blender, as .blend does)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--percentile", type=float, default=50.0, help="stature percentile (default 50)")
     parser.add_argument("--layout", default=None, choices=tuple(core_layout.PRESETS),
                         help="car layout (default: the one most training motions were captured in)")
-    parser.add_argument("--out", required=True, metavar="FILE.bvh|FILE.blend", help="output file")
+    parser.add_argument("--out", required=True, metavar="FILE.bvh|FILE.blend|FILE.fbx|FILE.glb",
+                        help="output file (.blend, .fbx and .glb need Blender)")
     parser.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
 
 
@@ -66,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     out = os.path.abspath(args.out)
     ext = os.path.splitext(out)[1].lower()
     if ext not in OUT_TYPES:
-        raise CliError(f"{args.out}: the output must be a .bvh or .blend file")
+        raise CliError(f"{args.out}: the output must be a .bvh, .blend, .fbx or .glb file")
     if not os.path.isdir(os.path.dirname(out)):
         raise CliError(f"{args.out}: the folder for the output does not exist")
     try:
@@ -81,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"synthesize: warning: {w}", file=sys.stderr)
     if ext == ".bvh":
         _write_bvh(out, result, target, layout, point)
+    elif ext in (".fbx", ".glb"):
+        _write_exchange(out, result, target, layout, point)
     else:
         _write_blend(out, result, target, layout, point)
     if not args.quiet:
@@ -117,6 +121,18 @@ def _write_bvh(out: str, result, target: Manikin, layout, point) -> None:
         for path in (tmp, side_tmp):
             if os.path.exists(path):
                 os.unlink(path)
+
+
+def _write_exchange(out: str, result, target: Manikin, layout, point) -> None:
+    from . import blender_session
+
+    with blender_session():
+        from ..blender import export_formats
+
+        try:
+            export_formats.export_synthesis(out, result, target, layout, point)
+        except export_formats.ExportError as exc:
+            raise CliError(str(exc)) from None
 
 
 def _write_blend(out: str, result, target: Manikin, layout, point) -> None:

@@ -166,3 +166,49 @@ def test_bone_constraints_are_evaluated(library, tmp_path):
     n = min(len(a), len(b))
     shift = b[:n] - a[:n]
     assert np.allclose(np.median(shift.reshape(-1, 3), axis=0), (0.25, 0.0, 0.0), atol=0.002)
+
+
+@pytest.fixture(scope="module")
+def small_model(tmp_path_factory) -> Path:
+    from ingress_addon import cli
+
+    files = sorted((REPO / "sample_data" / "clips").glob("car[13]_*_M50_t0.bvh"))
+    model = tmp_path_factory.mktemp("model") / "model.json"
+    assert cli.main(["train", *map(str, files), "--out", str(model), "--quiet"]) == 0
+    return model
+
+
+@pytest.mark.parametrize("ext, importer", [(".fbx", "fbx"), (".glb", "gltf")])
+def test_synthesis_exported_and_reimported(library, small_model, tmp_path, ext, importer):
+    from ingress_addon import cli
+    from ingress_addon.core.io.capture import load_capture
+
+    args = ["synthesize", str(small_model), "--group", "A_head_first", "--stature", "1.70", "--quiet"]
+    assert cli.main([*args, "--out", str(tmp_path / "s.bvh")]) == 0
+    before = _counts()
+    scenes = len(bpy.data.scenes)
+    out = tmp_path / f"s{ext}"
+    assert cli.main([*args, "--out", str(out)]) == 0
+    assert out.is_file() and _counts() == before and len(bpy.data.scenes) == scenes  # scratch removed
+    side = json.loads(out.with_suffix(".json").read_text())
+    assert set(side["events"]) == set(EVENTS)
+    if importer == "fbx":
+        addon_utils.enable("io_scene_fbx", default_set=True)
+        bpy.ops.import_scene.fbx(filepath=str(out))
+    else:  # glTF keys are in seconds: its importer makes frames at the scene's rate
+        bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = int(side["fps"]), 1.0
+        addon_utils.enable("io_scene_gltf2", default_set=True)
+        bpy.ops.import_scene.gltf(filepath=str(out))
+    (ob,) = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    _select_only(ob)
+    (action,) = bpy.ops.ingress.add_scene_action() and library.library_actions()
+    reference = load_capture(tmp_path / "s.bvh", detect=False).motion
+    back = library.motion_positions(action)
+    k = [reference.joints.index(j) for j in back.joints if j != "head_top"]
+    kb = [back.joints.index(j) for j in back.joints if j != "head_top"]
+    n = min(reference.frames, back.frames)
+    err = np.linalg.norm(back.positions[:n, kb] - reference.positions[:n, k], axis=-1) * 1000.0
+    print(f"{ext}: re-imported joints median {np.median(err):.2f} mm, max {err.max():.2f} mm")
+    assert np.median(err) < 2.0 and err.max() < 10.0
+    frames = library.event_frames(action)
+    assert all(frames[e] is not None and abs(frames[e] - side["events"][e]) <= 2 for e in EVENTS), frames
