@@ -76,8 +76,8 @@ class INGRESS_PG_synthesis(bpy.types.PropertyGroup):
         "certainty": FloatProperty(name="Certainty", default=-1.0, options={"HIDDEN"}),
         "last_message": StringProperty(name="Last Message", default="", options={"HIDDEN"}),
         "last_action": StringProperty(name="Last Action", default="", options={"HIDDEN"}),
-        "bvh_path": StringProperty(name="BVH File", subtype="FILE_PATH", default="//synthesis.bvh",
-                                   description="Where Export BVH writes"),
+        "bvh_path": StringProperty(name="Motion File", subtype="FILE_PATH", default="//synthesis.bvh",
+                                   description="Where the export writes: .bvh, .fbx or .glb"),
     }
 
 
@@ -307,7 +307,7 @@ class INGRESS_OT_synthesize(bpy.types.Operator):
 
 
 class INGRESS_OT_export_synthesis_bvh(bpy.types.Operator):
-    """Export the motion at the map point as BVH (with a JSON sidecar: events, layout, point)"""
+    """Export the motion at the map point as BVH, FBX or GLB (by the file's extension), with a JSON sidecar"""
 
     bl_idname = "ingress.export_synthesis_bvh"
     bl_label = "Export BVH"
@@ -326,7 +326,7 @@ class INGRESS_OT_export_synthesis_bvh(bpy.types.Operator):
         scene = context.scene
         group = settings(scene)
         path = bpy.path.abspath(self.filepath or group.bvh_path)
-        if not path.lower().endswith(".bvh"):
+        if os.path.splitext(path)[1].lower() not in (".bvh", ".fbx", ".glb"):
             path += ".bvh"
         try:
             if not os.path.isdir(os.path.dirname(os.path.abspath(path))):
@@ -338,8 +338,13 @@ class INGRESS_OT_export_synthesis_bvh(bpy.types.Operator):
             pt = map_model.get_point(scene)
             model = core_synthesis.SynthesisModel(mmap, scene_exemplars(scene, mmap))
             result = core_synthesis.synthesize_at(model, pt, target, layout)
-            write_bvh(path, result.motion.positions, result.motion.fps, target,
-                      sidecar(result, target, layout, pt))
+            if path.lower().endswith(".bvh"):
+                write_bvh(path, result.motion.positions, result.motion.fps, target,
+                          sidecar(result, target, layout, pt))
+            else:  # .fbx / .glb: Blender's own exporters (export_formats.py)
+                from . import export_formats
+
+                export_formats.export_synthesis(path, result, target, layout, pt)
         except (*_ERRORS, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

@@ -212,3 +212,20 @@ def test_synthesis_exported_and_reimported(library, small_model, tmp_path, ext, 
     assert np.median(err) < 2.0 and err.max() < 10.0
     frames = library.event_frames(action)
     assert all(frames[e] is not None and abs(frames[e] - side["events"][e]) <= 2 for e in EVENTS), frames
+
+
+def test_sidebar_export_fbx(library, tmp_path):
+    """The sidebar's export writes FBX when the file field says .fbx (the library stays as it was)."""
+    from ingress_addon.blender import ops_synthesis
+
+    clips = REPO / "sample_data" / "clips"
+    names = ["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0",
+             "car1_small_wagon_B_hips_first_F50_t0", "car2_wagon_B_hips_first_M95_t1"]
+    library.import_motions(bpy.context.scene, [str(clips / f"{n}.bvh") for n in names])
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    before = _counts()
+    out = tmp_path / "sidebar.fbx"
+    ops_synthesis.settings(bpy.context.scene).bvh_path = str(out)
+    assert bpy.ops.ingress.export_synthesis_bvh() == {"FINISHED"}
+    assert out.is_file() and out.with_suffix(".json").is_file() and _counts() == before
+    assert out.read_bytes()[:18] == b"Kaydara FBX Binary"
