@@ -52,7 +52,8 @@ EVENT_SOURCES = ("detect", "sidecar", "auto")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("files", nargs="+", metavar="FILES_OR_DIR", help="BVH files or folders of BVH files")
+    parser.add_argument("files", nargs="+", metavar="FILES_OR_DIR",
+                        help="BVH or C3D files, or folders of them")
     parser.add_argument("--out", required=True, metavar="MODEL.json", help="where to write the trained map")
     parser.add_argument("--png", default=None, metavar="MAP.png", help="also write a picture of the map")
     parser.add_argument("--seed", type=int, default=0,
@@ -75,6 +76,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--colour-by", default="label", choices=("label", "layout"),
                         help="PNG dot colours: strategy label (default) or layout")
     parser.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
+    parser.add_argument("--marker-map", default=None, metavar="ROLE=LABEL,...",
+                        help="marker map for C3D trials whose marker set is not recognised")
 
 
 @dataclass
@@ -101,7 +104,7 @@ def _motion_ids(files: list[str]) -> list[str]:
 
 def load_entries(files: list[str], *, layout: core_layout.Layout | None = None, events: str = "detect",
                  unit: str | None = None, up: str | None = None,
-                 exemplars: dict | None = None) -> list[MotionEntry]:
+                 exemplars: dict | None = None, marker_map: str | None = None) -> list[MotionEntry]:
     """One training candidate per file; CaptureError / MapInputError name the file.
 
     ``exemplars``: a dict to fill with {motion id: synthesis Exemplar} of the motions that could be
@@ -110,7 +113,8 @@ def load_entries(files: list[str], *, layout: core_layout.Layout | None = None, 
         raise CliError(f"--events must be one of {', '.join(EVENT_SOURCES)}, got {events!r}")
     entries = []
     for path, motion_id in zip(files, _motion_ids(files)):
-        capture = load_capture(path, layout=layout, unit=unit, up=up, detect=events != "sidecar")
+        capture = load_capture(path, layout=layout, unit=unit, up=up, detect=events != "sidecar",
+                               marker_map=marker_map)
         side = (capture.sidecar or {}).get("events") or {}
         side_complete = all(side.get(e) is not None for e in EVENTS)
         problems: list[str] = []
@@ -145,13 +149,14 @@ def synthesis_exemplar(capture, motion_id: str, frames: dict):
 
 def train_files(files: list[str], *, seed: int = 0, max_iters: int = DEFAULT_MAX_ITERS,
                 layout: core_layout.Layout | None = None, events: str = "detect", unit: str | None = None,
-                up: str | None = None, callback=None, restarts: int = DEFAULT_RESTARTS) -> TrainResult:
+                up: str | None = None, callback=None, restarts: int = DEFAULT_RESTARTS,
+                marker_map: str | None = None) -> TrainResult:
     """Read the files and train a map (the API behind the command); ``warnings`` are the map's:
     motions left out, identical motions, and the fit's (degenerate data, not converged)."""
     start = time.perf_counter()
     exemplars: dict = {}
     ts = build_training_set(load_entries(files, layout=layout, events=events, unit=unit, up=up,
-                                         exemplars=exemplars))
+                                         exemplars=exemplars, marker_map=marker_map))
     read = time.perf_counter()
     mmap = core_train_map(ts, seed=seed, max_iters=max_iters, callback=callback, restarts=restarts)
     return TrainResult(mmap, list(mmap.warnings), read - start, time.perf_counter() - read,
@@ -245,7 +250,8 @@ def run(args: argparse.Namespace) -> int:
     except CaptureError as exc:
         raise CliError(str(exc)) from None
     result = train_files(files, seed=args.seed, max_iters=args.max_iters, layout=layout, events=args.events,
-                         unit=args.unit, up=args.up, restarts=args.restarts)
+                         unit=args.unit, up=args.up, restarts=args.restarts,
+                         marker_map=getattr(args, "marker_map", None))
     for w in result.warnings:
         print(f"train: warning: {w}", file=sys.stderr)
     mmap = result.motion_map

@@ -275,3 +275,48 @@ def test_folder_listing_and_convert_round_trip(tmp_path, c3d_dir):
         cwd=ROOT,
     )
     assert again.returncode == 1 and "exists (give --force" in again.stderr
+
+
+CLIPS = ROOT / "sample_data" / "clips"
+
+
+def joint_centre_c3d(tmp_path: Path, clip: str, **kw) -> tuple[Path, str]:
+    """An ingress as a joint-centre C3D (what markerless systems export): the sample clip's joints
+    in mm, one point per joint, its sidecar beside; returns (path, marker map)."""
+    capture = load_capture(CLIPS / f"{clip}.bvh", detect=False)
+    m = capture.motion
+    labels = [f"JC_{j}" for j in m.joints]
+    path = Path(cf.write_c3d(tmp_path / f"{clip}.c3d", labels, m.positions * 1000.0, rate=m.fps, **kw))
+    shutil.copy(CLIPS / f"{clip}.json", path.with_suffix(".json"))
+    return path, ",".join(f"{j}=JC_{j}" for j in m.joints)
+
+
+def test_joint_centre_c3d_of_an_ingress(tmp_path):
+    """A real ingress through the C3D route: same joints (to the rigid fit), same events as its BVH."""
+    clip = "car1_small_wagon_A_head_first_F05_t0"
+    path, mmap = joint_centre_c3d(tmp_path, clip, processor="MIPS", storage="int", scale=0.1)
+    bvh = load_capture(CLIPS / f"{clip}.bvh")
+    c3d = load_capture(path, marker_map=mmap)
+    assert c3d.source_info["marker_set"] == "marker map" and c3d.layout_source == "sidecar"
+    assert c3d.strategy == bvh.strategy and c3d.subject == bvh.subject
+    k = [bvh.motion.joints.index(j) for j in c3d.motion.joints]
+    err = np.linalg.norm(c3d.motion.positions - bvh.motion.positions[:, k], axis=-1)
+    assert np.median(err) < 0.002 and err.max() < 0.01
+    assert not c3d.events.problems
+    assert all(abs(c3d.events.frames[e] - bvh.events.frames[e]) <= 1 for e in EVENTS)
+
+
+def test_train_takes_c3d(tmp_path, capsys):
+    from ingress_addon import cli
+
+    names = ["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0",
+             "car1_small_wagon_B_hips_first_F50_t0", "car2_wagon_B_hips_first_M95_t1"]
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    maps = {joint_centre_c3d(lab, n)[1] for n in names}
+    assert len(maps) == 1
+    out = tmp_path / "map.json"
+    code = cli.main(["train", str(lab), "--out", str(out), "--quiet", "--marker-map", maps.pop()])
+    assert code == 0, capsys.readouterr().err
+    data = json.loads(out.read_text())
+    assert sorted(Path(i).stem for i in data["ids"]) == sorted(names)

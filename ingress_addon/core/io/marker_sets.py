@@ -430,45 +430,55 @@ def _compute(
         else:
             compute()
 
-    # pelvis frame: origin mid-ASIS, y to the left ASIS, x forward (from mid-PSIS / sacrum), z up
-    asis_l, asis_r = role("asis_l"), role("asis_r")
-    psis_l, psis_r = role("psis_l", False), role("psis_r", False)
-    back = 0.5 * (psis_l + psis_r) if psis_l is not None and psis_r is not None else role("sacrum")
-    origin = 0.5 * (asis_l + asis_r)
-    y = _unit(asis_l - asis_r)
-    fwd = origin - back
-    x = _unit(fwd - np.sum(fwd * y, axis=-1, keepdims=True) * y)
-    z = np.cross(x, y)
-    width = float(np.median(np.linalg.norm(asis_l - asis_r, axis=-1)))
-    depth = float(np.median(np.linalg.norm(fwd, axis=-1)))
-    leg_l, leg_r = _subject(trial, "LLEGLENGTH"), _subject(trial, "RLEGLENGTH")
-    hips: dict[str, np.ndarray] = {}
-    if set_name == "Plug-in Gait" and leg_l and leg_r:
-        inter = _subject(trial, "INTERASISDISTANCE") or width
-        mean_leg = 0.5 * (leg_l + leg_r)
-        c = mean_leg * 0.115 - 15.3
-        theta, beta = 0.5, 0.314
-        for s, leg in (("l", leg_l), ("r", leg_r)):
-            troc = _subject(trial, f"{s.upper()}ASISTROCANTERDISTANCE") or (0.1288 * leg - 48.56)
-            hx = c * math.cos(theta) * math.sin(beta) - (troc + radius) * math.cos(beta)
-            hy = (1.0 if s == "l" else -1.0) * (0.5 * inter - c * math.sin(theta))
-            hz = -c * math.cos(theta) * math.cos(beta) - (troc + radius) * math.sin(beta)
-            hips[s] = origin + hx * x + hy * y + hz * z
-        methods["hip"] = (
-            f"Davis et al. 1991 (Plug-in Gait): leg length {leg_l:.0f}/{leg_r:.0f} mm, "
-            f"inter-ASIS {inter:.0f} mm, marker radius {radius:.1f} mm"
-        )
-    else:
-        for s in ("l", "r"):
-            hx = -0.24 * depth - 9.9
-            hz = -0.30 * width - 10.9
-            hy = (1.0 if s == "l" else -1.0) * (0.33 * width + 7.3)
-            hips[s] = origin + hx * x + hy * y + hz * z
-        methods["hip"] = f"Harrington et al. 2007: pelvis width {width:.0f} mm, depth {depth:.0f} mm" + (
-            " (waist markers as ASIS/PSIS)" if set_name == "CMU 41" else ""
-        )
+    geometry: dict[str, object] = {}
+
+    def pelvis() -> dict[str, object]:
+        """The pelvis frame and hip centres, computed when a joint needs them (a marker map may
+        give every joint directly, e.g. a markerless system's joint-centre export)."""
+        if geometry:
+            return geometry
+        # pelvis frame: origin mid-ASIS, y to the left ASIS, x forward (from mid-PSIS / sacrum), z up
+        asis_l, asis_r = role("asis_l"), role("asis_r")
+        psis_l, psis_r = role("psis_l", False), role("psis_r", False)
+        back = 0.5 * (psis_l + psis_r) if psis_l is not None and psis_r is not None else role("sacrum")
+        origin = 0.5 * (asis_l + asis_r)
+        y = _unit(asis_l - asis_r)
+        fwd = origin - back
+        x = _unit(fwd - np.sum(fwd * y, axis=-1, keepdims=True) * y)
+        z = np.cross(x, y)
+        width = float(np.median(np.linalg.norm(asis_l - asis_r, axis=-1)))
+        depth = float(np.median(np.linalg.norm(fwd, axis=-1)))
+        leg_l, leg_r = _subject(trial, "LLEGLENGTH"), _subject(trial, "RLEGLENGTH")
+        hips: dict[str, np.ndarray] = {}
+        if set_name == "Plug-in Gait" and leg_l and leg_r:
+            inter = _subject(trial, "INTERASISDISTANCE") or width
+            mean_leg = 0.5 * (leg_l + leg_r)
+            c = mean_leg * 0.115 - 15.3
+            theta, beta = 0.5, 0.314
+            for s, leg in (("l", leg_l), ("r", leg_r)):
+                troc = _subject(trial, f"{s.upper()}ASISTROCANTERDISTANCE") or (0.1288 * leg - 48.56)
+                hx = c * math.cos(theta) * math.sin(beta) - (troc + radius) * math.cos(beta)
+                hy = (1.0 if s == "l" else -1.0) * (0.5 * inter - c * math.sin(theta))
+                hz = -c * math.cos(theta) * math.cos(beta) - (troc + radius) * math.sin(beta)
+                hips[s] = origin + hx * x + hy * y + hz * z
+            methods["hip"] = (
+                f"Davis et al. 1991 (Plug-in Gait): leg length {leg_l:.0f}/{leg_r:.0f} mm, "
+                f"inter-ASIS {inter:.0f} mm, marker radius {radius:.1f} mm"
+            )
+        else:
+            for s in ("l", "r"):
+                hx = -0.24 * depth - 9.9
+                hz = -0.30 * width - 10.9
+                hy = (1.0 if s == "l" else -1.0) * (0.33 * width + 7.3)
+                hips[s] = origin + hx * x + hy * y + hz * z
+            methods["hip"] = f"Harrington et al. 2007: pelvis width {width:.0f} mm, depth {depth:.0f} mm" + (
+                " (waist markers as ASIS/PSIS)" if set_name == "CMU 41" else ""
+            )
+        geometry.update(hips=hips, x=x, z=z)
+        return geometry
+
     for s in ("l", "r"):
-        joint(f"hip_{s}", lambda s=s: j.__setitem__(f"hip_{s}", hips[s]))
+        joint(f"hip_{s}", lambda s=s: j.__setitem__(f"hip_{s}", pelvis()["hips"][s]))
     joint("pelvis", lambda: j.__setitem__("pelvis", 0.5 * (j["hip_l"] + j["hip_r"])))
 
     def width_of(key: str, side: str, default_key: str) -> tuple[float, str]:
@@ -548,7 +558,8 @@ def _compute(
         # anthropometry.py's lumbar joint, 0.075 H up and 0.020 H back from the mid-hip, with the
         # hip spacing 0.100 H as the measure of H
         spacing = np.linalg.norm(j["hip_l"] - j["hip_r"], axis=-1, keepdims=True)
-        j["spine"] = j["pelvis"] + spacing * (0.75 * z - 0.20 * x)
+        g = pelvis()
+        j["spine"] = j["pelvis"] + spacing * (0.75 * g["z"] - 0.20 * g["x"])
         methods["spine"] = "fixed in the pelvis: 0.75 hip spacings up and 0.2 back from the mid-hip"
 
     joint("spine", spine)
