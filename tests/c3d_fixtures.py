@@ -3,6 +3,9 @@ POINT group (and optional PROCESSING subject measurements), following the C3D us
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import numpy as np
 
 PROCESSORS = {"Intel": 84, "DEC": 85, "MIPS": 86}
@@ -96,3 +99,18 @@ def write_c3d(
     with open(path, "wb") as fh:
         fh.write(blob)
     return str(path)
+
+
+CLIPS = Path(__file__).resolve().parents[1] / "sample_data" / "clips"
+
+
+def joint_centre_c3d(folder: Path, clip: str, **kw) -> tuple[Path, str]:
+    """An ingress as a joint-centre C3D (what markerless systems export): the sample clip's joints
+    in mm, one point per joint, its sidecar beside; returns (path, marker map)."""
+    from ingress_addon.core.io.capture import load_capture
+
+    m = load_capture(CLIPS / f"{clip}.bvh", detect=False).motion
+    labels = [f"JC_{j}" for j in m.joints]
+    path = Path(write_c3d(Path(folder) / f"{clip}.c3d", labels, m.positions * 1000.0, rate=m.fps, **kw))
+    shutil.copy(CLIPS / f"{clip}.json", path.with_suffix(".json"))
+    return path, ",".join(f"{j}=JC_{j}" for j in m.joints)

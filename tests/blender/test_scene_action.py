@@ -5,6 +5,7 @@ glTF exporters, imported with Blender's importers and added with "Add Scene Acti
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import addon_utils
@@ -12,7 +13,10 @@ import bpy
 import numpy as np
 import pytest
 
-from ingress_addon.core.body.skeleton import EVENTS, JOINTS
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import c3d_fixtures as cf  # noqa: E402
+
+from ingress_addon.core.body.skeleton import EVENTS, JOINTS  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("addon")
 
@@ -229,3 +233,41 @@ def test_sidebar_export_fbx(library, tmp_path):
     assert bpy.ops.ingress.export_synthesis_bvh() == {"FINISHED"}
     assert out.is_file() and out.with_suffix(".json").is_file() and _counts() == before
     assert out.read_bytes()[:18] == b"Kaydara FBX Binary"
+
+
+def test_c3d_and_fbx_motions_get_points_on_the_map(library, tmp_path):
+    """An ingress as a joint-centre C3D (sidebar import with a marker map) and as an FBX from
+    Blender's exporter (Add Scene Action) train into the map with BVH motions: each has a point."""
+    from ingress_addon.blender import map_model
+
+    clips = REPO / "sample_data" / "clips"
+    names = ["car2_wagon_A_head_first_M50_t0", "car1_small_wagon_B_hips_first_F50_t0",
+             "car2_wagon_B_hips_first_M95_t1", "car1_small_wagon_B_hips_first_M50_t0"]
+    library.import_motions(bpy.context.scene, [str(clips / f"{n}.bvh") for n in names])
+    c3d, mmap_text = cf.joint_centre_c3d(tmp_path, "car1_small_wagon_A_head_first_F05_t0", processor="DEC")
+    assert bpy.ops.ingress.import_motions(filepath=str(c3d), files=[{"name": c3d.name}],
+                                          directory=str(tmp_path), marker_map=mmap_text) == {"FINISHED"}
+    from_c3d = bpy.data.actions[c3d.stem]
+    assert from_c3d.ingress.strategy == "A_head_first" and not from_c3d.ingress.problems
+    bvh = bpy.data.actions[names[0]]
+    library.set_active_motion(bpy.context.scene, bvh)
+    _select_only(bvh.ingress.armature)
+    addon_utils.enable("io_scene_fbx", default_set=True)
+    fbx = tmp_path / "take.fbx"
+    bpy.ops.export_scene.fbx(filepath=str(fbx), use_selection=True, object_types={"ARMATURE"},
+                             bake_anim=True, add_leaf_bones=False, bake_anim_use_all_actions=False,
+                             bake_anim_use_nla_strips=False)
+    before = set(bpy.data.objects)
+    bpy.ops.import_scene.fbx(filepath=str(fbx))
+    (ob,) = [o for o in set(bpy.data.objects) - before if o.type == "ARMATURE"]
+    _select_only(ob)
+    assert bpy.ops.ingress.add_scene_action(strategy="A_head_first", subject="M50") == {"FINISHED"}
+    (from_fbx,) = [a for a in library.library_actions() if json.loads(a.get(library.SOURCE_PROP, "{}"))
+                   .get("source") == "scene action"]
+    assert not from_fbx.ingress.problems
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    mmap = map_model.load_map(bpy.context.scene)
+    for action in (from_c3d, from_fbx):
+        assert action.name in mmap.ids
+        point = mmap.latent[mmap.ids.index(action.name)]
+        assert np.all(np.isfinite(point))

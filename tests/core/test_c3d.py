@@ -278,17 +278,7 @@ def test_folder_listing_and_convert_round_trip(tmp_path, c3d_dir):
 
 
 CLIPS = ROOT / "sample_data" / "clips"
-
-
-def joint_centre_c3d(tmp_path: Path, clip: str, **kw) -> tuple[Path, str]:
-    """An ingress as a joint-centre C3D (what markerless systems export): the sample clip's joints
-    in mm, one point per joint, its sidecar beside; returns (path, marker map)."""
-    capture = load_capture(CLIPS / f"{clip}.bvh", detect=False)
-    m = capture.motion
-    labels = [f"JC_{j}" for j in m.joints]
-    path = Path(cf.write_c3d(tmp_path / f"{clip}.c3d", labels, m.positions * 1000.0, rate=m.fps, **kw))
-    shutil.copy(CLIPS / f"{clip}.json", path.with_suffix(".json"))
-    return path, ",".join(f"{j}=JC_{j}" for j in m.joints)
+joint_centre_c3d = cf.joint_centre_c3d
 
 
 def test_joint_centre_c3d_of_an_ingress(tmp_path):
