@@ -271,3 +271,32 @@ def test_c3d_and_fbx_motions_get_points_on_the_map(library, tmp_path):
         assert action.name in mmap.ids
         point = mmap.latent[mmap.ids.index(action.name)]
         assert np.all(np.isfinite(point))
+
+
+def _state(library) -> dict:
+    return {"motions": sorted(a.name for a in library.library_actions()), **_counts()}
+
+
+def test_undo_redo_c3d_import_and_scene_action(library, tmp_path):
+    bpy.ops.ed.undo_push(message="initial")
+    before = _state(library)
+    op = bpy.ops.ingress.import_motions("EXEC_DEFAULT", True, filepath=str(C3D / "Qualisys.c3d"),
+                                        files=[{"name": "Qualisys.c3d"}], directory=str(C3D))
+    assert op == {"FINISHED"}
+    after = _state(library)
+    assert after["motions"] == ["Qualisys"]
+    bpy.ops.ed.undo()
+    assert _state(library) == before
+    bpy.ops.ed.redo()
+    assert _state(library) == after
+    original, ob = _round_trip(library, tmp_path, "gltf")
+    bpy.ops.ed.undo_push(message="imported")
+    before = _state(library)
+    _select_only(bpy.data.objects[ob.name])
+    assert bpy.ops.ingress.add_scene_action("EXEC_DEFAULT", True) == {"FINISHED"}
+    after = _state(library)
+    assert len(after["motions"]) == len(before["motions"]) + 1
+    bpy.ops.ed.undo()
+    assert _state(library) == before
+    bpy.ops.ed.redo()
+    assert _state(library) == after
