@@ -76,9 +76,16 @@ def _text(capture: Capture) -> str:
     if m.missing_optional:
         lines.append(f"            not mapped (optional): {', '.join(m.missing_optional)}")
     how = "detected" if conv.unit_detected else "given"
-    lines.append(f"  unit      {conv.unit} ({conv.scale:.6g} m per unit, {how}); "
-                 f"standing height {conv.stature:.2f} m")
-    lines.append(f"  up axis   {conv.up} ({'detected' if conv.up_detected else 'given'})")
+    info = capture.source_info
+    if info and "reader" in info:  # a C3D trial: its own unit and lab axes, not the intermediate BVH's
+        lines.append(f"  unit      {info['reader']['units']} (POINT:UNITS or given); "
+                     f"standing height {conv.stature:.2f} m")
+        how = "given" if info.get("lab_up_given") else "detected from the pelvis-neck direction"
+        lines.append(f"  up axis   {info['lab_up']} (the lab's, {how})")
+    else:
+        lines.append(f"  unit      {conv.unit} ({conv.scale:.6g} m per unit, {how}); "
+                     f"standing height {conv.stature:.2f} m")
+        lines.append(f"  up axis   {conv.up} ({'detected' if conv.up_detected else 'given'})")
     lines.append(f"  frames    {capture.clip.frames} at {capture.clip.fps:g} fps ({d['duration']:.2f} s)")
     lines.append(f"  layout    {capture.layout.name} ({capture.layout_source})"
                  + (f"; strategy {capture.strategy}" if capture.strategy else "")
@@ -92,8 +99,7 @@ def _text(capture: Capture) -> str:
             lines.append(f"    E{k} {EVENT_LABELS[e][2:]:<30} {where:<22} confidence {ev.confidence[e]:.2f}")
         for p in ev.problems:
             lines.append(f"  PROBLEM   {p}")
-    info = capture.source_info
-    if info:
+    if info and "reader" in info:
         r = info["reader"]
         lines.append(f"  C3D       {info['marker_set']} markers ({r['points']} points, {r['storage']} "
                      f"{r['processor']}, {r['units']}, lab up {info['lab_up']}); skeleton fit "

@@ -294,6 +294,10 @@ def test_joint_centre_c3d_of_an_ingress(tmp_path):
     assert np.median(err) < 0.002 and err.max() < 0.01
     assert not c3d.events.problems
     assert all(abs(c3d.events.frames[e] - bvh.events.frames[e]) <= 1 for e in EVENTS)
+    side = json.loads(path.with_suffix(".json").read_text())
+    path.with_suffix(".json").write_text(json.dumps({**side, "marker_map": mmap}))
+    again = load_capture(path)  # the marker map from the trial's sidecar
+    assert np.array_equal(again.motion.positions, c3d.motion.positions)
 
 
 def test_train_takes_c3d(tmp_path, capsys):

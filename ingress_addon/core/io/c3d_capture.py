@@ -161,6 +161,7 @@ def c3d_to_bvh(
             "points": len(trial.labels),
         },
         "lab_up": axis,
+        "lab_up_given": bool(up and str(up).lower() != "auto"),
         **fit,
     }
     if centres.filled:

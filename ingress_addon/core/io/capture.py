@@ -7,7 +7,8 @@ half-imported.
 
 Sidecar: `<file stem>.json` next to the BVH (as written by tools/make_sample_data.py), a JSON
 object with optional "layout" (a preset name or a layout.py record), "strategy", "subject",
-"fps" and "events" ({event id: 0-based frame}, the ground truth of generated data).
+"fps" and "events" ({event id: 0-based frame}, the ground truth of generated data); for a C3D
+trial also "marker_map" (as `--marker-map`), used when none is given.
 """
 
 from __future__ import annotations
@@ -182,6 +183,8 @@ def load_capture(
         if path.lower().endswith(".c3d"):
             from .c3d_capture import c3d_to_bvh
 
+            if marker_map is None and use_sidecar:  # a trial's sidecar may carry its marker map
+                marker_map = (read_sidecar(path) or {}).get("marker_map") or None
             bvh_text, source_info = c3d_to_bvh(path, unit=unit, up=up, marker_map=marker_map)
             clip = parse_bvh(bvh_text, path)
             mapping = map_clip(clip)
