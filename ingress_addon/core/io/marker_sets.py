@@ -33,9 +33,8 @@ Joint centres (every length in millimetres while computing, metres out):
   marker (or T8 / xiphoid); spine: fixed in the pelvis frame where anthropometry.py puts the
   lumbar joint (0.75 hip spacings up, 0.2 back); head and head_top: on the line from the neck
   through the head markers' centre, at 0.8 and 1.46 of that distance (the head joint and the
-  vertex of anthropometry.py's
-  proportions, the markers being at forehead level).  The trunk and head placements are choices
-  of this add-on, stated in the result's `methods`.
+  vertex of anthropometry.py's proportions, the markers being at forehead level).  The trunk and
+  head placements are choices of this add-on, stated in the result's `methods`.
 
 Gaps: a used marker's missing run of up to MAX_GAP_S is filled (cubic spline through the samples
 around it, or the nearest sample at the ends of the trial) and reported; a longer run refuses the
@@ -358,7 +357,7 @@ def detect_marker_set(trial: C3dTrial) -> tuple[str, list[str]]:
 
 def joint_centres(trial: C3dTrial, marker_map: str | dict[str, str] | None = None) -> JointCentres:
     """The canonical joint centres of a trial (metres, lab axes); MarkerSetError names the problem."""
-    user = parse_marker_map(marker_map) if not isinstance(marker_map, dict) or marker_map else {}
+    user = parse_marker_map(marker_map)
     markers = _Markers(trial)
     fname = trial.file_name
     absent = [lab for labels in user.values() for lab in labels if markers.label_index(lab) is None]
@@ -412,7 +411,7 @@ def _compute(
         if i is None:
             if required:
                 raise MarkerSetError(
-                    f"{fname}: no marker for {name} ({set_name}); map it (--marker-map " f"{name}=LABEL)"
+                    f"{fname}: no marker for {name} ({set_name}); map it (--marker-map {name}=LABEL)"
                 )
             return None
         labels_used[name] = trial.labels[i]
