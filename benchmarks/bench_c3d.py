@@ -14,6 +14,11 @@
    back like any BVH; the 8 detected events and the 144-D pose feature (18-D pose features at 8
    frames) must agree.  These trials are not car ingresses, so most events are missing on both;
    the feature is taken at 8 evenly spaced frames.
+3. The same take as BVH and as C3D: no public trial has both, so the sample ingresses' joints are
+   written as joint-centre C3D files (tests/c3d_fixtures.py, int16 at 0.1 mm, as a markerless
+   system exports joint centres) and imported with a marker map; the C3D motion's joints, 8
+   events and 144-D motion feature (core.feature.features.motion_feature at the detected events)
+   against the BVH's.
 """
 
 from __future__ import annotations
@@ -103,6 +108,36 @@ def c3d_vs_bvh(path: Path, tmp: str) -> dict:
     }
 
 
+def same_take(clips: Path) -> str:
+    sys.path.insert(0, str(ROOT / "tests"))
+    import c3d_fixtures as cf
+
+    from ingress_addon.core.feature.features import motion_feature
+
+    errs, ev_equal, ev_total, ev_max, f_max, f_rel = [], 0, 0, 0, 0.0, 0.0
+    files = sorted(clips.glob("*_t0.bvh"))
+    with tempfile.TemporaryDirectory() as tmp:
+        for bvh_path in files:
+            c3d_path, mmap = cf.joint_centre_c3d(Path(tmp), bvh_path.stem, storage="int", scale=0.1)
+            a, b = load_capture(bvh_path), load_capture(c3d_path, marker_map=mmap)
+            k = [a.motion.joints.index(j) for j in b.motion.joints]
+            errs.append(np.linalg.norm(b.motion.positions - a.motion.positions[:, k], axis=-1).ravel() * 1000)
+            for e in EVENTS:
+                if a.events.frames[e] is not None and b.events.frames[e] is not None:
+                    ev_total += 1
+                    ev_equal += a.events.frames[e] == b.events.frames[e]
+                    ev_max = max(ev_max, abs(a.events.frames[e] - b.events.frames[e]))
+            if all(a.events.frames[e] is not None for e in EVENTS) and all(
+                    b.events.frames[e] is not None for e in EVENTS):
+                fa = motion_feature(a.motion, a.events.frames, a.layout)
+                fb = motion_feature(b.motion, b.events.frames, b.layout)
+                f_max = max(f_max, float(np.max(np.abs(fa - fb))))
+                f_rel = max(f_rel, float(np.linalg.norm(fa - fb) / np.linalg.norm(fa)))
+    e = np.concatenate(errs)
+    return (f"| {len(files)} | {np.median(e):.2f} | {e.max():.2f} | {ev_equal} of {ev_total} | {ev_max} | "
+            f"{f_max:.3f} | {f_rel:.4f} |")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("extra", nargs="*", help="more Plug-in Gait trials with Vicon model outputs")
@@ -156,6 +191,11 @@ def main() -> int:
                 f"{r['feature_max']:.2e} | {r['joints_max_mm']:.3f} |"
             )
             print(path.name, r)
+    lines += ["", "## The same ingress as BVH and as joint-centre C3D", "",
+              "| clips | joints median (mm) | joints max (mm) | events equal | events max diff (frames) | "
+              "144-D feature max diff | feature relative diff |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    lines.append(same_take(ROOT / "sample_data" / "clips"))
+    print(lines[-1])
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"written: {args.out}")
     return 0
