@@ -2,7 +2,8 @@
 
 Whatever brought the motion in (Blender's FBX / glTF / USD / BVH importers, a Mixamo download,
 keyframes on a Rigify rig), its bones are mapped with the same joint mapping as BVH files
-(core.io.naming: Mixamo, CMU, Rigify's DEF- bones, the add-on's own names, a user map) and the
+(core.io.naming: Mixamo, CMU, the add-on's own names, a user map; Rigify's DEF- bones by
+RIGIFY_DEF) and the
 joint positions are read from the *evaluated* pose, frame by frame (depsgraph: constraints,
 drivers and parenting included), never from the raw F-curves.  The joints then take the same
 route as a C3D trial (core.io.c3d_capture.capture_from_joints): a canonical-skeleton BVH through
@@ -26,6 +27,15 @@ from . import library
 from .ops_import import SCENE_LAYOUT, _layout_items
 
 ARM_JOINTS = tuple(j for j in JOINTS if j.startswith(("shoulder", "elbow", "wrist")))
+RIGIFY_DEF: dict[str, str] = {
+    "pelvis": "DEF-spine", "spine": "DEF-spine.001", "chest": "DEF-spine.003", "neck": "DEF-spine.004",
+    "head": "DEF-spine.006", "head_top": "DEF-spine.006" + END_SITE_SUFFIX,
+    **{f"{joint}_{s}": f"DEF-{bone}.{s.upper()}" for s in ("l", "r") for joint, bone in (
+        ("hip", "thigh"), ("knee", "shin"), ("ankle", "foot"), ("toe", "toe"), ("shoulder", "upper_arm"),
+        ("elbow", "forearm"), ("wrist", "hand"))},
+}
+"""Rigify's deform bones (its human metarig): the spine chain is numbered, not named, and the
+thighs hang from ORG-spine rather than from a deform bone, so the name rules cannot find them."""
 
 
 def _key_count(action: bpy.types.Action) -> int:
@@ -77,6 +87,8 @@ def scene_action_capture(context, ob, *, overrides: str | None = None, layout=No
     if _key_count(action) == 0:
         raise library.LibraryError(f"{ob.name}: action '{action.name}' has no keys")
     names, parents, rest = bone_points(ob)
+    if not overrides and all(n in names for n in RIGIFY_DEF.values()):
+        overrides = dict(RIGIFY_DEF)
     try:
         mapping = map_skeleton(names, overrides, parents=parents, rest=rest, source=ob.name)
     except MappingError as exc:

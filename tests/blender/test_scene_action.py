@@ -300,3 +300,59 @@ def test_undo_redo_c3d_import_and_scene_action(library, tmp_path):
     assert _state(library) == before
     bpy.ops.ed.redo()
     assert _state(library) == after
+
+
+def _rigify_like_rig() -> bpy.types.Object:
+    """An armature with Rigify's deform-bone names and parenting (the thighs under ORG-spine, a
+    non-deform bone), standing in the canonical rest pose; ORG-spine keyed to walk 1 m along +Y."""
+    from ingress_addon.core.body.manikin import rest_pose
+
+    p = {j: rest_pose(1.75)[i] for i, j in enumerate(JOINTS)}
+    arm = bpy.data.armatures.new("RigifyLike")
+    ob = bpy.data.objects.new("RigifyLike", arm)
+    bpy.context.scene.collection.objects.link(ob)
+    _select_only(ob)
+    bpy.ops.object.mode_set(mode="EDIT")
+    eb = arm.edit_bones
+
+    def bone(name, head, tail, parent=None, deform=True):
+        b = eb.new(name)
+        b.head, b.tail, b.parent, b.use_deform = tuple(head), tuple(tail), parent, deform
+        return b
+
+    org = bone("ORG-spine", p["pelvis"], p["spine"], deform=False)
+    chain = [p["pelvis"], p["spine"], p["chest"], 0.5 * (p["chest"] + p["neck"]), p["neck"],
+             0.5 * (p["neck"] + p["head"]), p["head"], p["head_top"]]
+    prev = bone("DEF-spine", chain[0], chain[1], org)
+    for k in range(1, 7):
+        prev = bone(f"DEF-spine.{k:03d}", chain[k], chain[k + 1], prev)
+    spine3 = eb["DEF-spine.003"]
+    for s, side in (("l", "L"), ("r", "R")):
+        thigh = bone(f"DEF-thigh.{side}", p[f"hip_{s}"], p[f"knee_{s}"], org)
+        shin = bone(f"DEF-shin.{side}", p[f"knee_{s}"], p[f"ankle_{s}"], thigh)
+        foot = bone(f"DEF-foot.{side}", p[f"ankle_{s}"], p[f"toe_{s}"], shin)
+        bone(f"DEF-toe.{side}", p[f"toe_{s}"], p[f"toe_{s}"] + np.array([0.0, -0.05, 0.0]), foot)
+        sh = bone(f"DEF-shoulder.{side}", p["neck"], p[f"shoulder_{s}"], spine3)
+        upper = bone(f"DEF-upper_arm.{side}", p[f"shoulder_{s}"], p[f"elbow_{s}"], sh)
+        fore = bone(f"DEF-forearm.{side}", p[f"elbow_{s}"], p[f"wrist_{s}"], upper)
+        hand_tip = p[f"wrist_{s}"] + (p[f"wrist_{s}"] - p[f"elbow_{s}"]) * 0.4
+        bone(f"DEF-hand.{side}", p[f"wrist_{s}"], hand_tip, fore)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    for frame, y in ((1, 0.0), (60, 1.0)):  # the whole rig walks 1 m along +Y (object keys)
+        ob.location = (0.0, y, 0.0)
+        ob.keyframe_insert("location", frame=frame)
+    return ob
+
+
+def test_rigify_deform_bones_are_mapped(library):
+    from ingress_addon.blender.ops_scene_action import RIGIFY_DEF, add_scene_actions
+
+    ob = _rigify_like_rig()
+    (action,) = add_scene_actions(bpy.context, [ob])
+    mapping = json.loads(action.ingress.mapping_json)
+    info = json.loads(action[library.SOURCE_PROP])
+    assert info["mapping"]["joints"] == RIGIFY_DEF and info["armature"] == "RigifyLike"
+    assert set(mapping["joints"]) == set(JOINTS)
+    motion = library.motion_positions(action)
+    pelvis = motion.positions[:, motion.joints.index("pelvis")]
+    assert np.linalg.norm(pelvis[-1] - pelvis[0]) == pytest.approx(1.0, abs=0.01)
