@@ -707,6 +707,24 @@ def _fill_metadata(action: bpy.types.Action, ob: bpy.types.Object, capture: Capt
     _store_detection(action, _sidecar_events(capture, events) or capture.events)
 
 
+def source_lines(action: bpy.types.Action) -> list[str]:
+    """What a C3D trial or scene action came from, for the panel: marker set and hip / knee method,
+    or the armature and action (the full record is the `ingress_source` custom property)."""
+    try:
+        info = json.loads(action.get(SOURCE_PROP, "") or "{}")
+    except (TypeError, ValueError):
+        return []
+    if info.get("source") == "scene action":
+        return [f"Scene action '{info.get('action')}' of '{info.get('armature')}' "
+                f"({info.get('methods', {}).get('joints', '')})"]
+    if not info.get("marker_set"):
+        return []
+    methods = info.get("methods", {})
+    out = [f"C3D: {info['marker_set']} markers"]
+    out += [f"{k}: {methods[k]}" for k in ("hip", "knee", "ankle") if k in methods]
+    return out
+
+
 def check_files(paths, *, layout=None, unit=None, up=None, offset=None, overrides=None,
                 facing="auto", marker_map=None) -> list[Capture]:
     """Read and check every file with the core; LibraryError naming the first bad one."""

@@ -88,6 +88,8 @@ class INGRESS_PT_library(SubPanel, bpy.types.Panel):
         col.label(text=f"Unit {ing.unit}, {ing.up} up, standing height {ing.stature:.2f} m")
         if ing.armature is not None:
             col.label(text=f"Armature: {ing.armature.name}", icon="ARMATURE_DATA")
+        for line in library.source_lines(action):  # C3D marker set / scene action and their methods
+            _wrapped(box, line, icon="OUTLINER_DATA_POINTCLOUD")
         off = library.motion_offset(action)
         row = box.row(align=True)
         row.label(text=f"Offset {off.x:+.3f} {off.y:+.3f} {off.z:+.3f} m, {off.yaw:+.1f} deg")

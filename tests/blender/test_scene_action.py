@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 import c3d_fixtures as cf  # noqa: E402
 
 from ingress_addon.core.body.skeleton import EVENTS, JOINTS  # noqa: E402
@@ -57,6 +58,14 @@ def test_c3d_import_operator(library, name, marker_set):
     k = [core.motion.joints.index(j) for j in motion.joints]
     assert np.max(np.abs(motion.positions - core.motion.positions[:, k])) < 1e-3
     assert set(library.event_frames(action)) == set(EVENTS)
+    from _uilayout import draw_panel, operators, texts
+
+    from ingress_addon.blender import ui_library
+
+    calls = draw_panel(ui_library.INGRESS_PT_library)
+    shown = " ".join(texts(calls))
+    assert f"C3D: {marker_set} markers" in shown and "hip: " in shown
+    assert "ingress.add_scene_action" in operators(calls)
 
 
 def test_bad_c3d_leaves_scene_unchanged(library, tmp_path):
