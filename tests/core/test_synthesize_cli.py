@@ -42,4 +42,4 @@ def test_synthesize_refuses_bad_models(tmp_path, capsys):
     assert "bad.json: not a model file" in capsys.readouterr().err
     assert not out.exists()
     assert cli.main(["synthesize", str(bad), "--point", "0,0", "--out", str(tmp_path / "x.txt")]) == 1
-    assert ".bvh or .blend" in capsys.readouterr().err
+    assert ".bvh, .blend, .fbx or .glb" in capsys.readouterr().err
