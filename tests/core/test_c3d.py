@@ -314,3 +314,16 @@ def test_train_takes_c3d(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     data = json.loads(out.read_text())
     assert sorted(Path(i).stem for i in data["ids"]) == sorted(names)
+
+
+@pytest.mark.parametrize("units, factor", [("m ", 1.0), ("cm", 100.0), ("mm  ", 1000.0)])
+def test_point_units_scale_the_trial(tmp_path, units, factor):
+    clip = "car2_wagon_A_head_first_M50_t0"
+    m = load_capture(CLIPS / f"{clip}.bvh", detect=False).motion
+    labels = [f"JC_{j}" for j in m.joints]
+    path = cf.write_c3d(tmp_path / "u.c3d", labels, m.positions * factor, rate=m.fps, units=units)
+    got = load_capture(path, marker_map=",".join(f"{j}=JC_{j}" for j in m.joints), detect=False)
+    assert got.source_info["reader"]["units"] == units.strip()
+    assert 1.4 < got.conversion.stature < 2.0
+    k = [m.joints.index(j) for j in got.motion.joints]
+    assert np.median(np.linalg.norm(got.motion.positions - m.positions[:, k], axis=-1)) < 0.002
