@@ -4,7 +4,8 @@ The BVH is the one the importer builds from the C3D (core.io.c3d_capture): CMU-s
 centimetres, Y up, in the lab's own placement (not turned or grounded: the importer does that on
 reading, for BVH and C3D alike).  The sidecar ``<out stem>.json`` names the marker set, the
 joint-centre method of every joint, the filled gaps and the source file, so the BVH can go to
-other tools and still say where it came from.  Inputs are never overwritten; outputs are written
+other tools and still say where it came from; the trial's own sidecar (layout, strategy,
+subject, events) is carried over.  Inputs are never overwritten; outputs are written
 to a temporary file first and renamed (a failed run leaves nothing half-written).
 """
 
@@ -15,7 +16,7 @@ import json
 import os
 import tempfile
 
-from ..core.io.capture import CaptureError, list_motion_files
+from ..core.io.capture import CaptureError, list_motion_files, read_sidecar
 from . import CliError
 
 
@@ -57,6 +58,11 @@ def _atomic_write(path: str, text: str) -> None:
         raise
 
 
+def _hip_method(info: dict) -> str:
+    methods = info["methods"]
+    return (methods.get("hip") or methods.get("hip_l") or "?").split(":")[0]
+
+
 def run(args: argparse.Namespace) -> int:
     from ..core.io.c3d import C3dError
     from ..core.io.c3d_capture import c3d_to_bvh
@@ -91,17 +97,23 @@ def run(args: argparse.Namespace) -> int:
         plans.append((path, out, side))
     results = []
     for path, out, side in plans:  # everything is converted before anything is written
+        try:  # the trial's own sidecar (layout, strategy, subject, events, marker map) carries over
+            own = read_sidecar(path) or {}
+        except CaptureError as exc:
+            raise CliError(str(exc)) from None
         try:
-            text, info = c3d_to_bvh(path, unit=args.unit, up=args.up, marker_map=args.marker_map)
+            text, info = c3d_to_bvh(path, unit=args.unit, up=args.up,
+                                    marker_map=args.marker_map or own.get("marker_map") or None)
         except (C3dError, MarkerSetError) as exc:
             raise CliError(str(exc)) from None
-        sidecar = {"source": os.path.abspath(path), "converted_by": "ingress_addon convert", "c3d": info}
+        sidecar = {**own, "source": os.path.abspath(path), "converted_by": "ingress_addon convert",
+                   "c3d": info}
         results.append((out, side, text, json.dumps(sidecar, indent=1) + "\n", info))
     for out, side, text, side_text, info in results:
         _atomic_write(out, text)
         _atomic_write(side, side_text)
         print(
             f"{out}: {info['marker_set']} markers, {info['reader']['frames']} frames at "
-            f"{info['reader']['rate']:g} Hz, hip {info['methods']['hip'].split(':')[0]}; sidecar {side}"
+            f"{info['reader']['rate']:g} Hz, hip {_hip_method(info)}; sidecar {side}"
         )
     return 0

@@ -298,6 +298,13 @@ def test_joint_centre_c3d_of_an_ingress(tmp_path):
     path.with_suffix(".json").write_text(json.dumps({**side, "marker_map": mmap}))
     again = load_capture(path)  # the marker map from the trial's sidecar
     assert np.array_equal(again.motion.positions, c3d.motion.positions)
+    from ingress_addon import cli
+
+    out = tmp_path / "converted.bvh"
+    assert cli.main(["convert", str(path), "--out", str(out)]) == 0
+    converted = load_capture(out)  # the trial's sidecar came along: same layout, strategy, events
+    assert converted.layout_source == "sidecar" and converted.strategy == bvh.strategy
+    assert converted.events.frames == c3d.events.frames
 
 
 def test_train_takes_c3d(tmp_path, capsys):
