@@ -1,5 +1,9 @@
 """`convert TRIAL.c3d --out TRIAL.bvh`: a lab trial as the canonical-skeleton BVH the library uses.
 
+With the bpy module, `convert TAKE.fbx|TAKE.glb --out TAKE.bvh` does the same for the animated
+armature of a file Blender's own importers read, exactly as *Add Scene Action* takes it (so
+`inspect`, `check` and `train` get FBX / glTF motions through the BVH).
+
 The BVH is the one the importer builds from the C3D (core.io.c3d_capture): CMU-style names,
 centimetres, Y up, in the lab's own placement (not turned or grounded: the importer does that on
 reading, for BVH and C3D alike).  The sidecar ``<out stem>.json`` names the marker set, the
@@ -21,7 +25,8 @@ from . import CliError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("files", nargs="+", metavar="TRIAL.c3d", help="C3D files or folders of them")
+    parser.add_argument("files", nargs="+", metavar="TRIAL.c3d",
+                        help="C3D files or folders of them; FBX / glTF files (with the bpy module)")
     parser.add_argument(
         "--out",
         required=True,
@@ -42,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("X", "Y", "Z"),
         help="the lab's up axis (detected when omitted)",
     )
+    parser.add_argument("--map", dest="joint_map", default=None, metavar="JOINT=BONE,...",
+                        help="joint mapping overrides for an FBX / glTF armature's bones")
     parser.add_argument("--force", action="store_true", help="replace existing output files")
 
 
@@ -58,6 +65,45 @@ def _atomic_write(path: str, text: str) -> None:
         raise
 
 
+SCENE_FORMATS = (".fbx", ".glb", ".gltf")
+"""Files read through Blender's own importers (need the bpy module): their animated armature is
+taken as Add Scene Action takes it (blender/ops_scene_action.py)."""
+
+
+def _scene_file_to_bvh(path: str, joint_map: str | None) -> tuple[str, dict]:
+    from . import blender_session, require_blender
+
+    name = os.path.basename(path)
+    require_blender(f"{name} (an {os.path.splitext(path)[1]} file is read by Blender's importer)")
+    with blender_session() as bpy:
+        import addon_utils
+
+        from ..blender import library, ops_scene_action
+
+        bpy.ops.wm.read_homefile(use_empty=True)
+        ext = os.path.splitext(path)[1].lower()
+        addon_utils.enable("io_scene_fbx" if ext == ".fbx" else "io_scene_gltf2", default_set=False)
+        try:
+            if ext == ".fbx":
+                bpy.ops.import_scene.fbx(filepath=os.path.abspath(path))
+            else:
+                bpy.ops.import_scene.gltf(filepath=os.path.abspath(path))
+        except RuntimeError as exc:
+            detail = " ".join(str(exc).split())[:160]
+            raise CliError(f"{name}: Blender's importer refused it ({detail})") from None
+        rigs = [ob for ob in bpy.data.objects if ob.type == "ARMATURE" and ob.animation_data
+                and ob.animation_data.action]
+        if len(rigs) != 1:
+            raise CliError(f"{name}: {len(rigs)} animated armatures in the file (convert takes one)")
+        try:
+            capture = ops_scene_action.scene_action_capture(bpy.context, rigs[0], overrides=joint_map)
+        except (library.LibraryError, ValueError) as exc:
+            raise CliError(f"{name}: {exc}") from None
+        info = dict(capture.source_info or {})
+        info["file"] = os.path.abspath(path)
+        return capture.bvh_text, info
+
+
 def _hip_method(info: dict) -> str:
     methods = info["methods"]
     return (methods.get("hip") or methods.get("hip_l") or "?").split(":")[0]
@@ -72,9 +118,9 @@ def run(args: argparse.Namespace) -> int:
         files = [f for f in list_motion_files(args.files)]
     except CaptureError as exc:
         raise CliError(str(exc)) from None
-    not_c3d = [f for f in files if not f.lower().endswith(".c3d")]
+    not_c3d = [f for f in files if not f.lower().endswith((".c3d", *SCENE_FORMATS))]
     if not_c3d:
-        raise CliError(f"{not_c3d[0]}: not a C3D file (convert reads C3D trials)")
+        raise CliError(f"{not_c3d[0]}: not a C3D, FBX or glTF file (convert reads those)")
     to_folder = os.path.isdir(args.out) or len(files) > 1
     if to_folder and not os.path.isdir(args.out):
         raise CliError(f"{args.out}: several trials need an existing output folder")
@@ -101,6 +147,12 @@ def run(args: argparse.Namespace) -> int:
             own = read_sidecar(path) or {}
         except CaptureError as exc:
             raise CliError(str(exc)) from None
+        if path.lower().endswith(SCENE_FORMATS):
+            text, info = _scene_file_to_bvh(path, args.joint_map)
+            results.append((out, side, text, json.dumps({**own, "source": os.path.abspath(path),
+                                                          "converted_by": "ingress_addon convert",
+                                                          "scene_action": info}, indent=1) + "\n", info))
+            continue
         try:
             text, info = c3d_to_bvh(path, unit=args.unit, up=args.up,
                                     marker_map=args.marker_map or own.get("marker_map") or None)
@@ -112,6 +164,10 @@ def run(args: argparse.Namespace) -> int:
     for out, side, text, side_text, info in results:
         _atomic_write(out, text)
         _atomic_write(side, side_text)
+        if "reader" not in info:  # an FBX / glTF armature
+            print(f"{out}: armature '{info['armature']}', action '{info['action']}' "
+                  f"({info['methods']['joints']}); sidecar {side}")
+            continue
         print(
             f"{out}: {info['marker_set']} markers, {info['reader']['frames']} frames at "
             f"{info['reader']['rate']:g} Hz, hip {_hip_method(info)}; sidecar {side}"

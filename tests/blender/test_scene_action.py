@@ -365,3 +365,35 @@ def test_rigify_deform_bones_are_mapped(library):
     motion = library.motion_positions(action)
     pelvis = motion.positions[:, motion.joints.index("pelvis")]
     assert np.linalg.norm(pelvis[-1] - pelvis[0]) == pytest.approx(1.0, abs=0.01)
+
+
+def test_cli_convert_fbx_to_bvh(library, tmp_path):
+    """`convert TAKE.fbx --out TAKE.bvh` with bpy: the FBX's armature as a BVH the CLI reads."""
+    from ingress_addon import cli
+    from ingress_addon.core.io.capture import load_capture
+
+    reference = load_capture(CLIP)
+    original, rig = _library_motion(library)
+    library.set_active_motion(bpy.context.scene, original)
+    _select_only(rig)
+    addon_utils.enable("io_scene_fbx", default_set=True)
+    fbx = tmp_path / "take.fbx"
+    bpy.ops.export_scene.fbx(filepath=str(fbx), use_selection=True, object_types={"ARMATURE"},
+                             bake_anim=True, add_leaf_bones=False, bake_anim_use_all_actions=False,
+                             bake_anim_use_nla_strips=False)
+    out = tmp_path / "take.bvh"
+    assert cli.main(["convert", str(fbx), "--out", str(out)]) == 0
+    got = load_capture(out)
+    n = min(got.motion.frames, reference.motion.frames)
+    k = [reference.motion.joints.index(j) for j in got.motion.joints if j != "head_top"]
+    kb = [got.motion.joints.index(j) for j in got.motion.joints if j != "head_top"]
+    err = np.linalg.norm(got.motion.positions[:n, kb] - reference.motion.positions[:n, k], axis=-1) * 1000
+    print(f"convert fbx: {got.motion.fps:g} fps, {got.motion.frames} frames; "
+          f"joints median {np.median(err):.2f} mm")
+    assert got.motion.fps == reference.motion.fps and abs(got.motion.frames - reference.motion.frames) <= 1
+    assert np.median(err) < 2.0
+    assert all(abs(got.events.frames[e] - reference.events.frames[e]) <= 1 for e in EVENTS)
+    bad = tmp_path / "bad.fbx"
+    bad.write_bytes(b"not an fbx at all" * 10)
+    assert cli.main(["convert", str(bad), "--out", str(tmp_path / "bad.bvh")]) == 1
+    assert not (tmp_path / "bad.bvh").exists()
