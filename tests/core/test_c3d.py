@@ -99,6 +99,9 @@ def test_plug_in_gait_matches_vicon(robo):
             jc.positions[:, JOINTS.index(ours)] * 1000 - robo.points[:, labels[theirs]], axis=-1
         )
         assert np.nanmax(d) < 1.0, (ours, np.nanmax(d))
+    for ours, theirs in [("wrist_l", "LRAO"), ("wrist_r", "RRAO")]:  # the wrist bar's palmar offset
+        d = np.linalg.norm(jc.positions[:, JOINTS.index(ours)] * 1000 - robo.points[:, labels[theirs]], axis=-1)
+        assert np.nanmax(d) < 2.0, (ours, np.nanmax(d))
     for ours, theirs in [("shoulder_l", "LCLO"), ("elbow_r", "RHUO")]:
         d = np.linalg.norm(
             jc.positions[:, JOINTS.index(ours)] * 1000 - robo.points[:, labels[theirs]], axis=-1

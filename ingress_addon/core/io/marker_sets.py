@@ -28,7 +28,8 @@ Joint centres (every length in millimetres while computing, metres out):
 * shoulder: the acromion marker moved down the thorax axis by the shoulder offset plus the marker
   radius (PROCESSING:LShoulderOffset, else 50 mm); elbow: mid-epicondyles, else the lateral
   marker moved medially along the elbow axis by half the elbow width plus the marker radius;
-  wrist: mid-styloids (LWRA/LWRB);
+  wrist: mid-styloids; for Plug-in Gait / CMU's wrist bar (LWRA/LWRB on the back of the wrist),
+  its mid-point moved towards the palm by half the wrist thickness plus the marker radius;
 * neck: mid-point of C7 and the jugular notch (CLAV); chest: mid-point of T10 and the sternum
   marker (or T8 / xiphoid); spine: fixed in the pelvis frame where anthropometry.py puts the
   lumbar joint (0.75 hip spacings up, 0.2 back); head and head_top: on the line from the neck
@@ -55,7 +56,8 @@ from .c3d import C3dTrial
 MAX_GAP_S = 0.2
 """Longest missing run of a used marker that is filled (s)."""
 DEFAULT_MARKER_DIAMETER = 14.0
-DEFAULTS_MM = {"knee_width": 100.0, "ankle_width": 70.0, "elbow_width": 80.0, "shoulder_offset": 50.0}
+DEFAULTS_MM = {"knee_width": 100.0, "ankle_width": 70.0, "elbow_width": 80.0, "shoulder_offset": 50.0,
+               "wrist_width": 50.0}
 """Subject measurements assumed when the file stores none (typical adult values, mm)."""
 
 
@@ -619,9 +621,23 @@ def _compute(
             j[f"elbow_{s}"] = lat + (0.5 * w + radius) * axis
             methods["elbow"] = f"elbow marker moved medially along the elbow axis (elbow width {how})"
 
+        def wrist_bar(s=s):
+            # Plug-in Gait / CMU wrist markers sit on a bar on the back of the wrist: the joint
+            # centre is half the wrist thickness plus the marker radius towards the palm,
+            # perpendicular to the bar and the forearm (upper x fore: palmar on the right arm)
+            a, b = role(f"wrist_a_{s}", False), role(f"wrist_b_{s}", False)
+            if a is None or b is None or f"wrist_{s}" in user or set_name not in ("Plug-in Gait", "CMU 41"):
+                return
+            w, how = width_of("WRISTWIDTH", s, "wrist_width")
+            fore = j[f"wrist_{s}"] - j[f"elbow_{s}"]
+            palm = (1.0 if s == "r" else -1.0) * _unit(np.cross(fore, b - a))
+            j[f"wrist_{s}"] = j[f"wrist_{s}"] + (0.5 * w + radius) * palm
+            methods["wrist"] = f"wrist bar mid-point moved palmar by half the wrist thickness ({how})"
+
         joint(f"shoulder_{s}", shoulder)
         joint(f"wrist_{s}", wrist)
         joint(f"elbow_{s}", elbow)
+        wrist_bar()
 
     pos = np.stack([j[name] for name in JOINTS], axis=1) / 1000.0
     bad = ~np.all(np.isfinite(pos), axis=-1)
