@@ -181,7 +181,7 @@ def test_output_folder_missing(clips, tmp_path, capsys):
 def test_empty_folder(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     err = _fails(capsys, tmp_path / "empty", "--out", tmp_path / "m.json")
-    assert "empty" in err and "no .bvh files" in err
+    assert "empty" in err and "no .bvh/.c3d files" in err
 
 
 def test_missing_file(tmp_path, capsys):
@@ -249,7 +249,7 @@ def test_empty_folder_is_named_as_typed(tmp_path, capsys, monkeypatch):
     (tmp_path / "takes" / "none_here" / "notes.txt").write_text("no motion")
     monkeypatch.chdir(tmp_path)
     err = _fails(capsys, os.path.join("takes", "none_here"), "--out", "m.json")
-    assert err.endswith(f"train: error: {os.path.join('takes', 'none_here')}: folder has no .bvh files "
+    assert err.endswith(f"train: error: {os.path.join('takes', 'none_here')}: folder has no .bvh/.c3d files "
                         "(its sub-folders were searched too)")
 
 
