@@ -21,6 +21,7 @@ from typing import Any
 import addon_utils
 import bpy
 
+from ..core.atomic import bvh_sidecar, write_all
 from ..core.io.bvh_export import bvh_text
 
 FORMATS = {".fbx": "io_scene_fbx", ".glb": "io_scene_gltf2"}
@@ -64,8 +65,7 @@ def export_motion(path: str | os.PathLike, positions, fps: float, target, sideca
     state = (scene.frame_start, scene.frame_end, scene.frame_current, scene.render.fps,
              scene.render.fps_base, view_layer.objects.active,
              [ob for ob in view_layer.objects if ob.select_get()])
-    tmp = os.path.join(folder, f".{stem}.partial{ext}")
-    side_tmp = os.path.join(folder, f".{stem}.partial.json")
+    tmp = os.path.join(work, f"{stem}{ext}")  # the exporter's file, moved into place with its sidecar
     try:
         if context.mode != "OBJECT" and view_layer.objects.active is not None:
             bpy.ops.object.mode_set(mode="OBJECT")
@@ -85,15 +85,11 @@ def export_motion(path: str | os.PathLike, positions, fps: float, target, sideca
                                       export_animations=True, check_existing=False)
         if not os.path.isfile(tmp):
             raise ExportError(f"{path}: Blender's exporter wrote nothing")
-        with open(side_tmp, "w", encoding="utf-8") as fh:
-            json.dump(sidecar, fh, indent=1, default=_json_default)
-            fh.write("\n")
-        os.replace(side_tmp, os.path.splitext(path)[0] + ".json")
-        os.replace(tmp, path)
+        with open(tmp, "rb") as fh:
+            data = fh.read()
+        side_text = json.dumps(sidecar, indent=1, default=_json_default) + "\n"
+        write_all([(path, data), (bvh_sidecar(path), side_text.encode("utf-8"))])
     finally:
-        for p in (tmp, side_tmp):
-            if os.path.exists(p):
-                os.unlink(p)
         shutil.rmtree(work, ignore_errors=True)
         for ob in set(bpy.data.objects) - before["objects"]:
             bpy.data.objects.remove(ob, do_unlink=True)

@@ -18,8 +18,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import tempfile
 
+from ..core.atomic import write_all
 from ..core.io.capture import CaptureError, list_motion_files, read_sidecar
 from . import CliError
 
@@ -50,19 +50,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", dest="joint_map", default=None, metavar="JOINT=BONE,...",
                         help="joint mapping overrides for an FBX / glTF armature's bones")
     parser.add_argument("--force", action="store_true", help="replace existing output files")
-
-
-def _atomic_write(path: str, text: str) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".convert-", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 SCENE_FORMATS = (".fbx", ".glb", ".gltf")
@@ -162,8 +149,7 @@ def run(args: argparse.Namespace) -> int:
                    "c3d": info}
         results.append((out, side, text, json.dumps(sidecar, indent=1) + "\n", info))
     for out, side, text, side_text, info in results:
-        _atomic_write(out, text)
-        _atomic_write(side, side_text)
+        write_all([(out, text.encode("utf-8")), (side, side_text.encode("utf-8"))])  # BVH + sidecar as one
         if "reader" not in info:  # an FBX / glTF armature
             print(f"{out}: armature '{info['armature']}', action '{info['action']}' "
                   f"({info['methods']['joints']}); sidecar {side}")

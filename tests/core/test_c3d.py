@@ -100,7 +100,8 @@ def test_plug_in_gait_matches_vicon(robo):
         )
         assert np.nanmax(d) < 1.0, (ours, np.nanmax(d))
     for ours, theirs in [("wrist_l", "LRAO"), ("wrist_r", "RRAO")]:  # the wrist bar's palmar offset
-        d = np.linalg.norm(jc.positions[:, JOINTS.index(ours)] * 1000 - robo.points[:, labels[theirs]], axis=-1)
+        ours_mm = jc.positions[:, JOINTS.index(ours)] * 1000
+        d = np.linalg.norm(ours_mm - robo.points[:, labels[theirs]], axis=-1)
         assert np.nanmax(d) < 2.0, (ours, np.nanmax(d))
     for ours, theirs in [("shoulder_l", "LCLO"), ("elbow_r", "RHUO")]:
         d = np.linalg.norm(
