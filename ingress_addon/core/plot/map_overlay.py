@@ -57,7 +57,8 @@ def map_square(width: float, height: float, occupied: Iterable[Rect] = (), ui_sc
     side = min(MAP_PIXELS * ui_scale, 0.6 * min(width, height))
     xs = sorted({m, *(r[2] + m for r in rects)})
     ys = sorted({m, *(r[3] + m for r in rects)})
-    while side >= MIN_SIDE * ui_scale:
+    smallest = min(MIN_SIDE * ui_scale, side)
+    while side >= smallest:
         best = None
         for y in ys:
             for x in xs:
