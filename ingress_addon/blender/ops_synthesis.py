@@ -13,27 +13,39 @@ Everything that can fail (no map, a stale map, a rig that does not map, bad layo
 the motion computed before the scene is touched: on failure the rig's actions and the scene are as
 they were.  The synthesised action is marked ``ingress_synthesis`` and rewritten in place by the
 next run on the same rig, named after the point ("Synth (+0.12, -0.40)") or the group.
+
+Live (blender/live.py): a moving point only records the latest value; a timer then writes a fast
+preview (the blend with lengths and contacts but without the collision passes, keyed on every
+PREVIEW_STEP-th frame) while the point keeps moving, and the full-quality motion once it rests for
+live.SETTLE seconds or the pick ends.  Background mode has no timers: the full motion at once.
 """
 
 from __future__ import annotations
 
 import json
 import os
+from contextlib import contextmanager
 from typing import Any
 
 import bpy
+import numpy as np
+from bpy.app.handlers import persistent
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty, StringProperty
 
 from ..core.body.manikin import SEXES, Manikin, ManikinError
 from ..core.car.layout import LayoutError
 from ..core.synthesis import synthesizer as core_synthesis
 from ..core.synthesis.synthesizer import SynthesisError, SynthesisResult
-from . import library, map_model, props, rig_writer
+from . import library, live, map_model, props, rig_writer
 from . import manikin as manikin_scene
 
 SYNTH_PROP = "ingress_synthesis"
+PREVIEW_STEP = 3
+"""The drag preview keys every PREVIEW_STEP-th frame (and the last); linear keys fill the rest."""
 
 _exemplars: dict[str, Any] = {"key": None, "list": None}
+_quiet = {"depth": 0}
+"""> 0 while the point is moved by code that has synthesised already (a group representative)."""
 
 
 class SynthesisSceneError(ValueError):
@@ -41,11 +53,20 @@ class SynthesisSceneError(ValueError):
 
 
 def _on_live(self, context) -> None:
-    if self.live:
-        try:
-            synthesize_scene(self.id_data)
-        except (SynthesisSceneError, SynthesisError, rig_writer.RigError, ManikinError, LayoutError) as exc:
-            self.last_message = str(exc)
+    # Blender runs an update on every assignment, also of an unchanged value: only a change to on
+    # synthesises (and it goes through the coalescer like a point move)
+    if self.live and not _quiet["depth"]:
+        LIVE.request(self.id_data, map_model.get_point(self.id_data))
+
+
+@contextmanager
+def quiet_point():
+    """Within: moving the map point does not re-synthesise (the caller has written the motion)."""
+    _quiet["depth"] += 1
+    try:
+        yield
+    finally:
+        _quiet["depth"] -= 1
 
 
 def _is_armature(self, ob) -> bool:
@@ -157,8 +178,9 @@ def _synth_action(ob):
 
 
 def synthesize_scene(scene, point: tuple[float, float] | None = None,
-                     name: str | None = None) -> SynthesisResult:
-    """Synthesise at the point (default: the map point) and write it to the chosen target."""
+                     name: str | None = None, preview: bool = False) -> SynthesisResult:
+    """Synthesise at the point (default: the map point) and write it to the chosen target.
+    preview: the fast drag preview (no collision passes, every PREVIEW_STEP-th frame keyed)."""
     mmap = _checked_map(scene)
     group = settings(scene)
     exemplars = scene_exemplars(scene, mmap)
@@ -173,15 +195,20 @@ def synthesize_scene(scene, point: tuple[float, float] | None = None,
     pt = map_model.get_point(scene) if point is None else (float(point[0]), float(point[1]))
     model = core_synthesis.SynthesisModel(mmap, exemplars)
     label = name or core_synthesis.point_name(pt)
-    result = core_synthesis.synthesize_at(model, pt, rig.target, layout, name=label)
-    action = rig_writer.write_action(rig, result.motion.positions, label, action=_synth_action(rig.ob))
+    result = synthesize_point(model, pt, rig.target, layout, label, preview)
+    positions, frames = result.motion.positions, None
+    if preview:
+        rows = preview_rows(positions.shape[0])
+        positions, frames = positions[rows], rows + 1.0
+    action = rig_writer.write_action(rig, positions, label, action=_synth_action(rig.ob), frames=frames)
     action[SYNTH_PROP] = True
     action["ingress_events"] = json.dumps(result.event_frames)
     action["ingress_point"] = list(pt)
+    action["ingress_preview"] = bool(preview)
     action.use_fake_user = False
-    scene.frame_start = 1
-    scene.frame_end = result.motion.frames
-    scene.render.fps = int(round(result.motion.fps))
+    _set_if_changed(scene, "frame_start", 1)
+    _set_if_changed(scene, "frame_end", result.motion.frames)
+    _set_if_changed(scene.render, "fps", int(round(result.motion.fps)))
     group.variance = result.variance if result.variance is not None else -1.0
     if result.variance is not None:
         group.certainty = max(0.0, 1.0 - group.variance / mmap.prior_variance)
@@ -191,15 +218,40 @@ def synthesize_scene(scene, point: tuple[float, float] | None = None,
     return result
 
 
+def synthesize_point(model, point, target, layout, name: str, preview: bool = False) -> SynthesisResult:
+    """core synthesize_at; preview: on the same prepared synthesiser with the collision passes off
+    (lengths and contacts stay), ~5x faster, for a point that is still moving."""
+    if not preview:
+        return core_synthesis.synthesize_at(model, point, target, layout, name=name)
+    synth = core_synthesis.synthesizer(model.exemplars, core_synthesis.as_target(target), layout)
+    keep, synth.collide = synth.collide, False  # the object synthesize_at takes from the cache
+    try:
+        return core_synthesis.synthesize_at(model, point, target, layout, name=name)
+    finally:
+        synth.collide = keep
+
+
+def preview_rows(n: int) -> np.ndarray:
+    """Rows keyed by the preview: every PREVIEW_STEP-th frame and the last."""
+    rows = np.arange(0, n, PREVIEW_STEP)
+    return rows if rows[-1] == n - 1 else np.append(rows, n - 1)
+
+
+def _set_if_changed(owner, attr: str, value) -> None:
+    # an assignment tags the depsgraph even when the value is the same: skip it during a drag
+    if getattr(owner, attr) != value:
+        setattr(owner, attr, value)
+
+
 def _show_only(ob) -> None:
     """Hide the library's armatures, so one person gets in at a time (as the library does)."""
     for action in library.library_actions():
         arm = action.ingress.armature
         if arm is not None and arm != ob:
-            arm.hide_viewport = True
-            arm.hide_render = True
-    ob.hide_viewport = False
-    ob.hide_render = False
+            _set_if_changed(arm, "hide_viewport", True)
+            _set_if_changed(arm, "hide_render", True)
+    _set_if_changed(ob, "hide_viewport", False)
+    _set_if_changed(ob, "hide_render", False)
 
 
 def scene_for_result(scene, result: SynthesisResult, target: Manikin, layout) -> bpy.types.Object:
@@ -221,15 +273,33 @@ def scene_for_result(scene, result: SynthesisResult, target: Manikin, layout) ->
 
 
 def _on_point(scene, point) -> None:
-    if not hasattr(scene, "ingress"):
+    if not hasattr(scene, "ingress") or _quiet["depth"]:
+        return
+    if settings(scene).live:
+        LIVE.request(scene, (float(point[0]), float(point[1])))
+
+
+def _live_work(scene_name: str, point: tuple[float, float], preview: bool) -> None:
+    """The coalescer's work: the latest point, if the scene is still there and still Live."""
+    scene = bpy.data.scenes.get(scene_name)
+    if scene is None or not hasattr(scene, "ingress"):
         return
     group = settings(scene)
     if not group.live:
         return
     try:
-        synthesize_scene(scene, point)
+        synthesize_scene(scene, point, preview=preview)
     except (SynthesisSceneError, SynthesisError, rig_writer.RigError, ManikinError, LayoutError) as exc:
         group.last_message = str(exc)
+
+
+LIVE = live.LiveUpdate("map point", _live_work)
+"""The map point's coalescer (the pick flushes it on release)."""
+
+
+@persistent
+def _on_load(*_args) -> None:
+    LIVE.cancel()  # the scene it would write to is about to be freed
 
 
 # ------------------------------------------------------------------------------------------
@@ -290,12 +360,11 @@ class INGRESS_OT_synthesize(bpy.types.Operator):
                 point, name = centres[self.group], f"Synth {self.group}"
             result = synthesize_scene(scene, point, name)
             if point is not None:
-                group = settings(scene)
-                live, group.live = group.live, False  # moving the point must not re-synthesise
-                try:
+                # moving the point must not re-synthesise (and rename the action after the point);
+                # toggling Live off and on would, as assigning it fires its update even unchanged
+                LIVE.cancel()
+                with quiet_point():
                     map_model.set_point(scene, point)
-                finally:
-                    group.live = live
         except _ERRORS as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -355,9 +424,14 @@ CLASSES = (
 def register_extra() -> None:
     props.add_settings("synthesis", INGRESS_PG_synthesis)
     map_model.add_point_listener(_on_point)
+    if _on_load not in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.append(_on_load)
 
 
 def unregister_extra() -> None:
+    LIVE.cancel()
+    if _on_load in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.remove(_on_load)
     map_model.remove_point_listener(_on_point)
     props.remove_settings("synthesis")
     _exemplars.update(key=None, list=None)

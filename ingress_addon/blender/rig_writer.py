@@ -237,12 +237,15 @@ def _set_keys(fc, co: np.ndarray) -> None:
     kp.foreach_set("co", co)
 
 
-def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=None, frame_start: int = 1):
-    """Key the motion on the rig (a new action, or rewrite ``action``); returns the action."""
+def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=None, frame_start: int = 1,
+                 frames: np.ndarray | None = None):
+    """Key the motion on the rig (a new action, or rewrite ``action``); returns the action.
+    ``frames``: the frame number of each row (default frame_start, frame_start + 1, ...), e.g. every
+    third frame for the live preview of a drag."""
     ob = rig.ob
     channels = bone_channels(rig, positions)
     n = positions.shape[0]
-    frames = frame_start + np.arange(n, dtype=np.float64)
+    frames = frame_start + np.arange(n, dtype=np.float64) if frames is None else np.asarray(frames, float)
     if action is None:
         action = bpy.data.actions.new(name)
     elif action.name != name:
