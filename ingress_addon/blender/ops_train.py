@@ -2,12 +2,20 @@
 
 Interactive: ``invoke`` gathers the library's features into numpy on the main thread, a worker
 thread runs ``core.map.motion_map.train_map`` on those arrays only (it never touches bpy) and reports
-``(iteration, -log posterior)`` through a ``queue.Queue``; the modal handler, woken by an event
-timer, shows the progress in the status bar, the window's progress cursor and the Train panel.
-Esc (or the panel's Cancel button) sets a ``threading.Event`` that the training callback checks
-after every optimiser iteration: the fit raises ``Cancelled`` and the stored map is left as it
-was.  A failure is reported and also leaves the stored map untouched.  Only a finished fit is
-written into the scene, on the main thread, as one undo step.
+``(iteration, -log posterior)`` through a ``queue.Queue``; the modal handler (``TrainSession``),
+woken by an event timer, shows the progress in the status bar of the workspace that started it
+and in the Train panel.  The panel's Cancel button, or Esc with the mouse over a 3D View's sidebar
+(where that button is; Esc anywhere else is left to playback, modal tools, ...), sets a
+``threading.Event`` that the training callback checks after every optimiser iteration: the fit
+raises ``Cancelled`` and the stored map is left as it was.  A failure is reported and also leaves
+the stored map untouched.  Only a finished fit is written into the scene, on the main thread, as
+one undo step (pushed by the job: the operator has no REGISTER / UNDO, so the Adjust Last Operation
+panel and Repeat Last cannot re-run a fit on the main thread and freeze the window).  No progress
+cursor: Blender sets it on the active window only, so it stuck when the focus moved.
+
+Every way out (finished, cancelled, file load or window close: ``cancel()``, an exception in
+``modal()``, disabling the add-on) goes through ``TrainSession.end``: timer removed, status text
+cleared where it was set, the worker stopped, the BLAS thread limit released.
 
 Background mode (``blender -b``) has no event loop: the same operator trains synchronously in
 ``execute`` (and ``invoke`` falls back to it).  Scripts and tests call ``train_scene(scene)``.
@@ -21,6 +29,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import bpy
@@ -37,8 +46,10 @@ from ..core.map.motion_map import (
 )
 from . import map_model
 
-_state: dict[str, Any] = {"job": None}
+_state: dict[str, Any] = {"job": None, "session": None}
 TIMER_STEP = 0.1
+JOIN_WAIT = 2.0
+"""Seconds to wait for a cancelled worker (it stops after the optimiser iteration it is in)."""
 
 
 class TrainJob:
@@ -64,6 +75,9 @@ class TrainJob:
         self.error: str = ""
         self.exception: BaseException | None = None
         self._restore_blas = None
+        self._lock = threading.Lock()
+        self._worker_done = False
+        self._abandoned = False
 
     # worker side: numpy only ---------------------------------------------------------------
     def callback(self, iteration: int, nll: float) -> bool:
@@ -85,6 +99,11 @@ class TrainJob:
             self.queue.put(("error", str(exc) or type(exc).__name__))
         else:
             self.queue.put(("done", mmap))
+        finally:
+            with self._lock:
+                self._worker_done = True
+                if self._abandoned:  # stop() gave up waiting: the limit is released here
+                    self._take_restore()
 
     def start(self) -> None:
         """Run in a worker thread (call on the main thread; poll() until it is done)."""
@@ -92,13 +111,33 @@ class TrainJob:
         self.thread = threading.Thread(target=self.run, name="ingress-train-map", daemon=True)
         self.thread.start()
 
-    def _release_blas(self) -> None:
-        if self._restore_blas is not None and (self.thread is None or not self.thread.is_alive()):
-            restore, self._restore_blas = self._restore_blas, None
+    def _take_restore(self) -> None:
+        restore, self._restore_blas = self._restore_blas, None
+        if restore is not None:
             restore()
+
+    def _release_blas(self) -> None:
+        with self._lock:
+            if self.thread is None or self._worker_done or not self.thread.is_alive():
+                self._take_restore()
+
+    @property
+    def blas_limited(self) -> bool:
+        """True while this job holds the one-thread BLAS limit."""
+        return self._restore_blas is not None
 
     def cancel(self) -> None:
         self.cancel_event.set()
+
+    def stop(self, wait: float = JOIN_WAIT) -> None:
+        """Cancel, wait a little for the worker, release the BLAS limit (now, or by the worker as it
+        ends if it is still inside an iteration): what every early end of the operator calls."""
+        self.cancel()
+        if self.thread is not None and self.thread.is_alive():
+            self.thread.join(wait)
+        with self._lock:
+            self._abandoned = True
+        self._release_blas()
 
     # main-thread side ------------------------------------------------------------------------
     def poll(self) -> bool:
@@ -136,7 +175,7 @@ class TrainJob:
         nll = f", -log p {self.nll:.1f}" if self.nll is not None else ""
         what = "Cancelling" if self.cancel_event.is_set() else "Training map"
         return (f"{what}: {self.training_set.n} motions, iteration {self.iteration}/{self.iteration_cap}"
-                f"{nll} (Esc cancels)")
+                f"{nll} (Cancel in the Train panel, or Esc over the sidebar)")
 
     def finish(self) -> tuple[str, str]:
         """Apply the outcome to the scene: (report level, message).  The map is stored only when
@@ -158,6 +197,7 @@ class TrainJob:
             if fit:
                 msg += ". Warning: " + "; ".join(fit)
             _set_message(scene, msg)
+            _undo_push("Train Map")
             return ("WARNING" if mmap.warnings else "INFO"), msg
         if self.outcome == "cancelled":
             msg = "Training cancelled: the previous map is unchanged"
@@ -171,6 +211,12 @@ class TrainJob:
 def _set_message(scene: Any, text: str) -> None:
     if scene is not None:
         map_model.props.settings(scene).map.last_message = text
+
+
+def _undo_push(message: str) -> None:
+    """One undo step for the stored map (the operator has no UNDO flag: see the module docstring)."""
+    if bpy.ops.ed.undo_push.poll():
+        bpy.ops.ed.undo_push(message=message)
 
 
 def current_job() -> TrainJob | None:
@@ -194,12 +240,100 @@ def train_scene(scene: Any, seed: int | None = None, max_iters: int | None = Non
     return job.result
 
 
+class TrainSession:
+    """The interactive training's modal state (the operator forwards to it; the tests drive it with a
+    recording window manager and stand-in events)."""
+
+    def __init__(self, context: Any, job: TrainJob,
+                 workspaces: Callable[[], Any] = lambda: bpy.data.workspaces) -> None:
+        self.job = job
+        self.wm = context.window_manager
+        self.workspace_ptr = context.workspace.as_pointer() if context.workspace is not None else 0
+        self.workspaces = workspaces
+        self.timer = None
+        self.ended = False
+
+    def begin(self, context: Any) -> None:
+        self.timer = self.wm.event_timer_add(TIMER_STEP, window=context.window)
+        _state["job"], _state["session"] = self.job, self
+        self.job.start()
+        self.status(self.job.status_text())
+
+    def status(self, text: str | None) -> None:
+        """Status text on the workspace that started the training (not whichever is current)."""
+        workspace = next((w for w in self.workspaces() if w.as_pointer() == self.workspace_ptr), None)
+        if workspace is not None:
+            workspace.status_text_set(text)
+
+    def modal(self, context: Any, event: Any) -> tuple[set, tuple[str, str] | None]:
+        """(operator result, (report level, message) once finished)."""
+        try:
+            return self._modal(context, event)
+        except Exception as exc:  # Blender frees the operator without cancel(): end it here
+            self.end(context)
+            return {"CANCELLED"}, ("ERROR", f"Training stopped: {exc} (the previous map is unchanged)")
+
+    def _modal(self, context: Any, event: Any) -> tuple[set, tuple[str, str] | None]:
+        job = self.job
+        if event.type == "ESC" and event.value == "PRESS" and esc_cancels(context, event):
+            job.cancel()
+            self.status(job.status_text())
+            return {"RUNNING_MODAL"}, None
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}, None
+        done = job.poll()
+        self.status(job.status_text())
+        _redraw_panels(context)
+        if not done:
+            return {"PASS_THROUGH"}, None
+        self.end(context)
+        report = job.finish()
+        return ({"FINISHED"} if job.outcome == "done" else {"CANCELLED"}), report
+
+    def end(self, context: Any = None) -> None:
+        """Timer, status text, worker, BLAS limit, the panel's job: all released (idempotent)."""
+        if self.ended:
+            return
+        self.ended = True
+        if self.timer is not None:
+            self.wm.event_timer_remove(self.timer)
+            self.timer = None
+        self.status(None)
+        if self.job.outcome is None:
+            self.job.stop()
+        else:
+            self.job._release_blas()
+        if _state["job"] is self.job:
+            _state["job"] = None
+        if _state["session"] is self:
+            _state["session"] = None
+        if context is not None:
+            _redraw_panels(context)
+
+
+def esc_cancels(context: Any, event: Any) -> bool:
+    """Esc cancels the training only over a 3D View's sidebar (where the Train panel and its Cancel
+    button are) and not during playback; elsewhere it belongs to whatever else uses Esc."""
+    screen = getattr(context, "screen", None)
+    if screen is None or getattr(screen, "is_animation_playing", False):
+        return False
+    x, y = event.mouse_x, event.mouse_y
+    for area in screen.areas:
+        if area.type != "VIEW_3D":
+            continue
+        for r in area.regions:
+            if r.type == "UI" and r.width > 1 and r.x <= x < r.x + r.width and r.y <= y < r.y + r.height:
+                return True
+    return False
+
+
 class INGRESS_OT_train_map(bpy.types.Operator):
-    """Train the motion map on the library's motions, in the background (Esc cancels, keeping the old map)"""
+    """Train the motion map on the library's motions, in the background (Cancel in the Train panel, or
+    Esc over the sidebar, keeps the old map)"""
 
     bl_idname = "ingress.train_map"
     bl_label = "Train Map"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options: set = set()  # no REGISTER/UNDO: redo or Repeat Last would fit on the main thread
 
     seed: IntProperty(name="Seed", description="Seed of the perturbed restarts (-1: the scene's setting)",
                       default=-1, min=-1)
@@ -208,8 +342,7 @@ class INGRESS_OT_train_map(bpy.types.Operator):
     restarts: IntProperty(name="Restarts", description="Starts to fit from, the best is kept (0: the "
                           "scene's setting)", default=0, min=0)
 
-    _timer = None
-    _job: TrainJob | None = None
+    _session: TrainSession | None = None
 
     @classmethod
     def poll(cls, context: Any) -> bool:
@@ -251,51 +384,21 @@ class INGRESS_OT_train_map(bpy.types.Operator):
         if job is None:
             return {"CANCELLED"}
         self._report_warnings(job)
-        self._job = job
-        _state["job"] = job
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(TIMER_STEP, window=context.window)
-        wm.progress_begin(0, job.iteration_cap)
-        wm.modal_handler_add(self)
-        job.start()
-        _status(context, job.status_text())
+        self._session = TrainSession(context, job)
+        context.window_manager.modal_handler_add(self)
+        self._session.begin(context)
         return {"RUNNING_MODAL"}
 
     def modal(self, context: Any, event: Any) -> set:
-        job = self._job
-        if event.type == "ESC" and event.value == "PRESS":
-            job.cancel()
-            _status(context, job.status_text())
-            return {"RUNNING_MODAL"}
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        done = job.poll()
-        context.window_manager.progress_update(job.iteration)
-        _status(context, job.status_text())
-        _redraw_panels(context)
-        if not done:
-            return {"PASS_THROUGH"}
-        self._cleanup(context)
-        level, msg = job.finish()
-        self.report({level}, msg)
-        return {"FINISHED"} if job.outcome == "done" else {"CANCELLED"}
+        result, report = self._session.modal(context, event)
+        if report is not None:
+            self.report({report[0]}, report[1])
+        return result
 
     def cancel(self, context: Any) -> None:
         """Blender ended the operator (file load, window closed): stop the worker, keep the old map."""
-        if self._job is not None:
-            self._job.cancel()
-        self._cleanup(context)
-
-    def _cleanup(self, context: Any) -> None:
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-        wm.progress_end()
-        _status(context, None)
-        if _state["job"] is self._job:
-            _state["job"] = None
-        _redraw_panels(context)
+        if self._session is not None:
+            self._session.end(context)
 
 
 class INGRESS_OT_cancel_training(bpy.types.Operator):
@@ -316,12 +419,6 @@ class INGRESS_OT_cancel_training(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _status(context: Any, text: str | None) -> None:
-    workspace = getattr(context, "workspace", None)
-    if workspace is not None:
-        workspace.status_text_set(text)
-
-
 def _redraw_panels(context: Any) -> None:
     screen = getattr(context, "screen", None)
     if screen is None:
@@ -335,9 +432,11 @@ CLASSES = (INGRESS_OT_train_map, INGRESS_OT_cancel_training)
 
 
 def unregister_extra() -> None:
+    """Disabling the add-on while training: the timer, status text, worker and BLAS limit go too."""
+    session = _state["session"]
+    if session is not None:
+        session.end(None)
     job = _state["job"]
     if job is not None:
-        job.cancel()
-        if job.thread is not None:
-            job.thread.join(timeout=5.0)
-    _state["job"] = None
+        job.stop()
+    _state.update(job=None, session=None)

@@ -50,7 +50,7 @@ class INGRESS_PT_train(SubPanel, bpy.types.Panel):
                          text=f"iteration {job.iteration} / {job.iteration_cap}")
             if job.nll is not None:
                 box.label(text=f"-log posterior {job.nll:.1f}")
-            box.operator("ingress.cancel_training", icon="CANCEL", text="Cancel (Esc)")
+            box.operator("ingress.cancel_training", icon="CANCEL", text="Cancel (Esc over here)")
             return
 
         col = layout.column(align=True)

@@ -48,7 +48,8 @@ def clip_rects(width: float, height: float, occupied: Iterable[Rect]) -> list[Re
     return out
 
 
-def map_square(width: float, height: float, occupied: Iterable[Rect] = (), ui_scale: float = 1.0) -> Square | None:
+def map_square(width: float, height: float, occupied: Iterable[Rect] = (),
+               ui_scale: float = 1.0) -> Square | None:
     """(x0, y0, side) of the map square: as large as MAP_PIXELS (at most 60 % of the region's
     shorter side), as near the bottom-left corner as it fits clear of the occupied rectangles, with
     a margin; smaller when it does not fit; None when not even MIN_SIDE fits."""
