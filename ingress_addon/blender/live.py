@@ -26,6 +26,7 @@ SETTLE = 0.08
 """Seconds without a new value after which the full-quality result replaces the preview."""
 
 Work = Callable[[str, Any, bool], None]
+_ALL: list[LiveUpdate] = []
 
 
 class LiveUpdate:
@@ -46,6 +47,7 @@ class LiveUpdate:
         self.runs: list[tuple[Any, bool]] = []
         """(value, preview) of the last few runs, newest last (tests and the benchmark read it)."""
         self._tick = self.tick  # one bound method object: what the timers module registers
+        _ALL.append(self)
 
     # ------------------------------------------------------------------ requests
     def request(self, scene: Any, value: Any) -> None:
@@ -104,3 +106,9 @@ class LiveUpdate:
     def _unregister(self) -> None:
         if bpy.app.timers.is_registered(self._tick):
             bpy.app.timers.unregister(self._tick)
+
+
+def cancel_all() -> None:
+    """Every channel dropped and its timer stopped (a file is about to load)."""
+    for channel in _ALL:
+        channel.cancel()

@@ -44,11 +44,15 @@ EVENT_ITEMS = [
 ]
 
 
+_LAYOUT_ITEMS = [(SCENE_LAYOUT, "Scene Layout", "The scene's current mock-up layout", 0)] + [
+    (name, name.replace("_", " ").title(), f"The paper's {name}", number)
+    for number, name in enumerate(core_layout.PRESETS, start=1)]
+
+
 def _layout_items(self, context):
-    items = [(SCENE_LAYOUT, "Scene Layout", "The scene's current mock-up layout", 0)]
-    for number, name in enumerate(core_layout.PRESETS, start=1):
-        items.append((name, name.replace("_", " ").title(), f"The paper's {name}", number))
-    return items
+    # one module-level list: Blender keeps pointers to the strings an items callback returns, and
+    # new strings on each call can be freed while it still shows them (garbled labels, crashes)
+    return _LAYOUT_ITEMS
 
 
 def _active_action(context):

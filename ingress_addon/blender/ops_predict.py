@@ -16,11 +16,20 @@ measure) is shown with the GP's uncertainty and how far outside the captured ran
 Everything that can fail (no library, a motion without the joints or events, a bad layout, a bad
 target) is checked and the motion computed before the scene is touched: on failure the scene is as
 it was and the panel says why.  Outside the captured range it still predicts, with a warning.
+
+Live: a layout slider fires an update per step; ``on_layout_changed`` only asks the coalescer
+(blender/live.py, ``LIVE``) for an update, whose timer writes a preview (no collision passes, every
+third frame keyed, no clearance) while the slider moves and the full prediction once it rests.
+
+The strategy enum's items keep their number whatever else is imported (a stable hash of the label),
+so a new strategy that sorts earlier does not change the selection; the items are kept alive
+(Blender's EnumProperty keeps pointers to the strings an items callback returns).
 """
 
 from __future__ import annotations
 
 import json
+import zlib
 from typing import Any
 
 import bpy
@@ -33,13 +42,17 @@ from ..core.car.clearance import min_clearance
 from ..core.car.layout import LayoutError
 from ..core.synthesis import predict as core_predict
 from ..core.synthesis.synthesizer import SynthesisError
-from . import library, map_model, ops_synthesis, props, rig_writer
+from . import library, live, map_model, ops_synthesis, props, rig_writer
 from .ui import SubPanel, _wrap
 
 PREDICT_PROP = "ingress_prediction"
+NO_STRATEGY = "NONE"
 
 _cache: dict[str, Any] = {"key": None, "predictor": None}
 _strategy_items: list[tuple[str, str, str, int]] = []
+_strategy_item: dict[str, tuple[str, str, str, int]] = {}
+"""Every item ever returned, by label: Blender keeps pointers to an items callback's strings."""
+_NO_ITEMS = [(NO_STRATEGY, "(no strategy)", "Import motions with a strategy label first", 0)]
 _updating = False
 
 
@@ -47,11 +60,28 @@ class PredictSceneError(ValueError):
     """Prediction cannot run in this scene (message for the user)."""
 
 
+def strategy_number(label: str) -> int:
+    """The enum number of a strategy: a hash of its label, so it does not move when others are added
+    (0 is the "no strategy" item)."""
+    return zlib.crc32(label.encode("utf-8")) % 0x7FFFFFFE + 1
+
+
 def _strategies(self, context) -> list[tuple[str, str, str, int]]:
     labels = sorted({a.ingress.strategy for a in library.usable_actions() if a.ingress.strategy})
-    _strategy_items[:] = [(s, s.replace("_", " "), f"Predict the {s} strategy", i)
-                          for i, s in enumerate(labels)] or [("", "(no strategy)", "Import motions first", 0)]
-    return _strategy_items
+    items, used = [], set()
+    for s in labels:
+        item = _strategy_item.get(s)
+        if item is None:
+            n = strategy_number(s)
+            while n in {it[3] for it in _strategy_item.values()}:  # a hash clash: next free number
+                n = n % 0x7FFFFFFE + 1
+            item = _strategy_item[s] = (s, s.replace("_", " "), f"Predict the {s} strategy", n)
+        if item[3] not in used:
+            used.add(item[3])
+            items.append(item)
+    if [it[0] for it in _strategy_items] != [it[0] for it in items]:
+        _strategy_items[:] = items
+    return _strategy_items or _NO_ITEMS
 
 
 class INGRESS_PG_predict(bpy.types.PropertyGroup):
@@ -142,8 +172,16 @@ def _predicted_action(ob):
     return action if action is not None and action.get(PREDICT_PROP) else None
 
 
-def predict_scene(scene) -> core_predict.Prediction:
-    """Predict for the scene's layout and write the motion onto the target (module docstring)."""
+def _quick(predictor: core_predict.Predictor, on: bool) -> None:
+    """Collision passes off (on=True) or back on for the predictor's prepared synthesisers."""
+    for pair in predictor._synths.values():
+        for synth in pair:
+            synth.collide = not on
+
+
+def predict_scene(scene, preview: bool = False) -> core_predict.Prediction:
+    """Predict for the scene's layout and write the motion onto the target (module docstring).
+    preview: the fast slider preview (no collision passes, every third frame keyed, no clearance)."""
     group = settings(scene)
     predictor = scene_predictor()
     try:
@@ -159,31 +197,42 @@ def predict_scene(scene) -> core_predict.Prediction:
         pt = map_model.get_point(scene)
         map_weights = dict(zip(mmap.ids, (float(w) for w in np.ravel(mmap.weights(np.asarray(pt))))))
         strategy = f"({pt[0]:+.2f}, {pt[1]:+.2f})"
-    elif not strategy or strategy not in predictor.strategies:
+    elif not strategy or strategy == NO_STRATEGY or strategy not in predictor.strategies:
         raise PredictSceneError(f"no captured motion of strategy '{strategy}' in the library "
                                 f"(strategies: {', '.join(predictor.strategies) or 'none'})")
     body = _target_body(scene)
     try:
+        if preview:
+            _quick(predictor, True)
         pred = predictor.predict(layout, strategy=None if map_weights else strategy, target=body,
                                  map_weights=map_weights, name=f"Predicted {strategy}")
     except (core_predict.PredictionError, SynthesisError) as exc:
         raise PredictSceneError(str(exc)) from None
-    clearance = min_clearance(pred.positions, pred.stature, layout)
+    finally:
+        if preview:
+            _quick(predictor, False)
+    clearance = None if preview else min_clearance(pred.positions, pred.stature, layout)
     # the scene changes from here on
     rig = ops_synthesis._target_rig(scene, ops_synthesis.settings(scene), create=True)
-    action = rig_writer.write_action(rig, pred.positions, f"Predicted {strategy} ({layout.name})",
-                                     action=_predicted_action(rig.ob))
+    positions, frames = pred.positions, None
+    if preview:
+        rows = ops_synthesis.preview_rows(positions.shape[0])
+        positions, frames = positions[rows], rows + 1.0
+    action = rig_writer.write_action(rig, positions, f"Predicted {strategy} ({layout.name})",
+                                     action=_predicted_action(rig.ob), frames=frames)
     action[PREDICT_PROP] = True
     action["ingress_events"] = json.dumps(pred.event_frames)
     action["ingress_layout"] = json.dumps(layout.to_dict())
+    action["ingress_preview"] = bool(preview)
     action.use_fake_user = False
-    scene.frame_start = 1
-    scene.frame_end = pred.frames
-    scene.render.fps = int(round(pred.fps))
+    ops_synthesis._set_if_changed(scene, "frame_start", 1)
+    ops_synthesis._set_if_changed(scene, "frame_end", pred.frames)
+    ops_synthesis._set_if_changed(scene.render, "fps", int(round(pred.fps)))
     group.uncertainty = pred.uncertainty_m if pred.uncertainty_m is not None else -1.0
     group.outside = pred.summary_outside()
-    group.clearance = clearance[0]
-    group.clearance_where = f"{clearance[1]} to {clearance[2]}, frame {clearance[3] + 1}"
+    if clearance is not None:
+        group.clearance = clearance[0]
+        group.clearance_where = f"{clearance[1]} to {clearance[2]}, frame {clearance[3] + 1}"
     group.last_action = action.name
     group.last_message = " ".join(pred.warnings)
     ops_synthesis._show_only(rig.ob)
@@ -192,20 +241,34 @@ def predict_scene(scene) -> core_predict.Prediction:
 
 def on_layout_changed(scene) -> None:
     """Called by props when the Mock-up layout changes: predict again when Live and a prediction was
-    made in this scene; failures go to the panel's message (an edit is never refused)."""
-    global _updating
+    made in this scene (coalesced, see the module docstring); failures go to the panel's message (an
+    edit is never refused)."""
     if _updating or not hasattr(props.settings(scene), "predict"):
         return
     group = settings(scene)
     if not group.live or not group.last_action:
         return
+    LIVE.request(scene, None)
+
+
+def _live_work(scene_name: str, _value: Any, preview: bool) -> None:
+    global _updating
+    scene = bpy.data.scenes.get(scene_name)
+    if scene is None or not hasattr(scene, "ingress") or not hasattr(props.settings(scene), "predict"):
+        return
+    group = settings(scene)
+    if not group.live:
+        return
     _updating = True
     try:
-        predict_scene(scene)
+        predict_scene(scene, preview=preview)
     except _ERRORS as exc:
         group.last_message = str(exc)
     finally:
         _updating = False
+
+
+LIVE = live.LiveUpdate("layout", _live_work)
 
 
 _ERRORS = (PredictSceneError, rig_writer.RigError, ManikinError, LayoutError, SynthesisError,
@@ -288,5 +351,6 @@ def register_extra() -> None:
 
 
 def unregister_extra() -> None:
+    LIVE.cancel()
     props.remove_settings("predict")
     _cache.update(key=None, predictor=None)

@@ -299,7 +299,7 @@ LIVE = live.LiveUpdate("map point", _live_work)
 
 @persistent
 def _on_load(*_args) -> None:
-    LIVE.cancel()  # the scene it would write to is about to be freed
+    live.cancel_all()  # the scenes they would write to are about to be freed
 
 
 # ------------------------------------------------------------------------------------------
