@@ -85,12 +85,19 @@ def _draw_callback() -> None:
     session = _draw["session"]
     if session is None or bpy.app.background:
         return
+    draw_guarded(session, bpy.context.area, bpy.context.region, bpy.context.scene)
+
+
+def draw_guarded(session: PickSession, area: Any, region: Any, scene: Any, **modules: Any) -> bool:
+    """Draw; on an error remove the handler and mark the session failed, so that the next event ends
+    the pick instead of leaving it running on a map nobody sees."""
     try:
-        session.draw(bpy.context.area, bpy.context.region, bpy.context.scene)
+        return session.draw(area, region, scene, **modules)
     except Exception as exc:  # never let a drawing problem spam or break the viewport
         print(f"ingress: map drawing failed: {exc}")
         session.failed = f"the map could not be drawn ({exc})"
         _remove_handler()
+        return False
 
 
 def _remove_handler() -> None:
