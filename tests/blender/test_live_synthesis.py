@@ -1,0 +1,146 @@
+"""Live synthesis and prediction in the sidebar: the group representative synthesised once and named
+after its group, the Predict Live slider coalesced into a preview and the full prediction, and the
+enum items (Predict's strategy, the import dialog's Layout) stable and kept alive."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import bpy
+import pytest
+
+from ingress_addon.blender import library, map_model, ops_import, ops_predict, ops_synthesis, props
+
+pytestmark = pytest.mark.usefixtures("addon")
+CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
+TRAIN = ["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0",
+         "car1_small_wagon_B_hips_first_F50_t0", "car2_wagon_B_hips_first_M95_t1"]
+
+
+def _import(stems):
+    return library.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in stems])
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    runs = []
+    real = ops_synthesis.synthesize_scene
+
+    def counting(scene, point=None, name=None, preview=False):
+        runs.append((name, preview))
+        return real(scene, point, name, preview)
+
+    monkeypatch.setattr(ops_synthesis, "synthesize_scene", counting)
+    return runs
+
+
+def test_group_representative_with_live_on_synthesises_once_and_keeps_its_name(counted):
+    _import(TRAIN)
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    scene = bpy.context.scene
+    group = ops_synthesis.settings(scene)
+    assert group.live  # the default
+    centre = map_model.load_map(scene).group_centres("label")["A_head_first"]
+    assert bpy.ops.ingress.synthesize(group="A_head_first") == {"FINISHED"}
+    assert counted == [("Synth A_head_first", False)]  # not again for the moved point
+    assert group.last_action == "Synth A_head_first"
+    assert bpy.data.actions.get("Synth A_head_first") is not None
+    assert map_model.get_point(scene) == pytest.approx(centre, abs=1e-5)
+    assert group.live  # still on, and a later move re-synthesises
+    map_model.set_point(scene, (centre[0] + 0.05, centre[1]))
+    assert len(counted) == 2 and group.last_action.startswith("Synth (")
+
+
+def test_assigning_live_unchanged_does_not_resynthesise_inside_quiet_point(counted):
+    _import(TRAIN)
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    group = ops_synthesis.settings(bpy.context.scene)
+    with ops_synthesis.quiet_point():
+        group.live = True  # an unchanged assignment still fires the update in Blender
+        map_model.set_point(bpy.context.scene, (0.1, 0.1))
+    assert counted == []
+
+
+# ------------------------------------------------------------------------------------------
+# Predict
+# ------------------------------------------------------------------------------------------
+
+
+def _predict_setup():
+    from ingress_addon.core.car.layout import PRESETS, from_dict
+
+    _import(["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0",
+             "car3_sports_A_head_first_M95_t1"])
+    scene = bpy.context.scene
+    side = json.loads((CLIPS / "car4_sedan_A_head_first_F50_t0.json").read_text())["layout"]
+    props.store_layout(scene, from_dict({**PRESETS["car4_sedan"].to_dict(), **side}))
+    ops_predict.settings(scene).strategy = "A_head_first"
+    return scene
+
+
+def test_predict_live_slider_is_coalesced(monkeypatch):
+    scene = _predict_setup()
+    assert bpy.ops.ingress.predict() == {"FINISHED"}
+    group = ops_predict.settings(scene)
+    action = bpy.data.actions[group.last_action]
+    full_keys = len(library.action_fcurves(action)[0].keyframe_points)
+    clearance, layout_before = group.clearance, action["ingress_layout"]
+    clock = [50.0]
+    live = ops_predict.LIVE
+    monkeypatch.setattr(live, "deferred", True)
+    monkeypatch.setattr(live, "clock", lambda: clock[0])
+    runs = []
+    real = ops_predict.predict_scene
+    monkeypatch.setattr(ops_predict, "predict_scene", lambda s, preview=False: (runs.append(preview),
+                                                                                 real(s, preview))[1])
+    try:
+        lay = props.settings(scene)
+        for _ in range(5):  # five slider steps
+            lay.s += 0.004  # Seat Offset
+        assert runs == [] and bpy.app.timers.is_registered(live._tick)
+        assert live.tick() == live.settle and runs == [True]
+        assert action["ingress_preview"] and len(library.action_fcurves(action)[0].keyframe_points) < full_keys
+        assert group.clearance == clearance  # the preview does not recompute the clearance
+        clock[0] += 2 * live.settle
+        assert live.tick() is None and runs == [True, False]
+        assert not action["ingress_preview"]
+        assert action["ingress_layout"] != layout_before
+        assert json.loads(action["ingress_layout"]) == props.layout_from_scene(scene).to_dict()
+    finally:
+        live.cancel()
+
+
+def test_strategy_selection_survives_a_strategy_that_sorts_earlier():
+    """The enum was numbered by sorted position: importing an earlier-sorting strategy moved the
+    selection to it."""
+    scene = bpy.context.scene
+    _import(["car1_small_wagon_B_hips_first_F50_t0"])
+    group = ops_predict.settings(scene)
+    group.strategy = "B_hips_first"
+    _import(["car1_small_wagon_A_head_first_F05_t0"])  # "A_..." sorts before "B_..."
+    assert group.strategy == "B_hips_first"
+    items = ops_predict._strategies(group, bpy.context)
+    assert [i[0] for i in items] == ["A_head_first", "B_hips_first"]
+    again = ops_predict._strategies(group, bpy.context)
+    assert again is items and all(a[0] is b[0] for a, b in zip(items, again))  # the same strings
+    assert items[1][3] == ops_predict.strategy_number("B_hips_first")
+
+
+def test_no_strategy_item_is_selectable_and_refused_with_a_message():
+    scene = bpy.context.scene
+    group = ops_predict.settings(scene)
+    items = ops_predict._strategies(group, bpy.context)
+    assert items[0][0] == ops_predict.NO_STRATEGY  # not "" (a separator: nothing selectable)
+    assert group.strategy == ops_predict.NO_STRATEGY
+    with pytest.raises(RuntimeError, match="no motions in the library"):
+        bpy.ops.ingress.predict()
+    assert "no motions in the library" in group.last_message
+
+
+def test_import_layout_enum_items_are_kept_alive():
+    first = ops_import._layout_items(None, bpy.context)
+    second = ops_import._layout_items(None, bpy.context)
+    assert first[0][0] == ops_import.SCENE_LAYOUT and len(first) > 1
+    for a, b in zip(first, second):  # the very same string objects: nothing freed under Blender
+        assert a[0] is b[0] and a[1] is b[1] and a[2] is b[2]
