@@ -100,7 +100,8 @@ def test_predict_live_slider_is_coalesced(monkeypatch):
             lay.s += 0.004  # Seat Offset
         assert runs == [] and bpy.app.timers.is_registered(live._tick)
         assert live.tick() == live.settle and runs == [True]
-        assert action["ingress_preview"] and len(library.action_fcurves(action)[0].keyframe_points) < full_keys
+        assert action["ingress_preview"]
+        assert len(library.action_fcurves(action)[0].keyframe_points) < full_keys
         assert group.clearance == clearance  # the preview does not recompute the clearance
         clock[0] += 2 * live.settle
         assert live.tick() is None and runs == [True, False]
