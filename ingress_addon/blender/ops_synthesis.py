@@ -22,6 +22,7 @@ live.SETTLE seconds or the pick ends.  Background mode has no timers: the full m
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 from contextlib import contextmanager
@@ -44,6 +45,8 @@ PREVIEW_STEP = 3
 """The drag preview keys every PREVIEW_STEP-th frame (and the last); linear keys fill the rest."""
 
 _exemplars: dict[str, Any] = {"key": None, "list": None}
+_drag: dict[str, Any] = {"key": None, "prep": None}
+_preview_synth: dict[str, Any] = {"full": None, "synth": None}
 _quiet = {"depth": 0}
 """> 0 while the point is moved by code that has synthesised already (a group representative)."""
 
@@ -177,12 +180,19 @@ def _synth_action(ob):
     return action if action is not None and action.get(SYNTH_PROP) else None
 
 
-def synthesize_scene(scene, point: tuple[float, float] | None = None,
-                     name: str | None = None, preview: bool = False) -> SynthesisResult:
-    """Synthesise at the point (default: the map point) and write it to the chosen target.
-    preview: the fast drag preview (no collision passes, every PREVIEW_STEP-th frame keyed)."""
+def _prepare(scene, group, preview: bool) -> tuple:
+    """(map, synthesis model, layout, rig target), every check done.  A drag's previews reuse the
+    first preview's (the map, library and layout cannot change under a dragging mouse; the rig is
+    looked up again by name and pointer); the full-quality run always checks afresh and ends the
+    reuse, and so do undo, redo and file load (``_forget_drag``)."""
+    key = (scene.as_pointer(), props.settings(scene).map.model_token, group.target,
+           group.armature.name if group.armature is not None else "")
+    if preview and _drag["key"] == key:
+        prep = _drag["prep"]
+        ob = bpy.data.objects.get(prep[4])
+        if ob is not None and ob.as_pointer() == prep[5]:
+            return prep[:4]
     mmap = _checked_map(scene)
-    group = settings(scene)
     exemplars = scene_exemplars(scene, mmap)
     try:
         layout = props.layout_from_scene(scene)
@@ -192,23 +202,41 @@ def synthesize_scene(scene, point: tuple[float, float] | None = None,
         stature, sex, pct = _manikin_params(group)
         Manikin.from_stature(stature, sex, pct)  # raises before anything is built
     rig = _target_rig(scene, group, create=True)
-    pt = map_model.get_point(scene) if point is None else (float(point[0]), float(point[1]))
     model = core_synthesis.SynthesisModel(mmap, exemplars)
+    prep = (mmap, model, layout, rig, rig.ob.name, rig.ob.as_pointer())
+    _drag.update(key=key if preview else None, prep=prep if preview else None)
+    return prep[:4]
+
+
+def _forget_drag() -> None:
+    _drag.update(key=None, prep=None)
+
+
+def synthesize_scene(scene, point: tuple[float, float] | None = None,
+                     name: str | None = None, preview: bool = False) -> SynthesisResult:
+    """Synthesise at the point (default: the map point) and write it to the chosen target.
+    preview: the fast drag preview (synthesize_point; keyed on every PREVIEW_STEP-th frame)."""
+    group = settings(scene)
+    mmap, model, layout, rig = _prepare(scene, group, preview)
+    pt = map_model.get_point(scene) if point is None else (float(point[0]), float(point[1]))
     label = name or core_synthesis.point_name(pt)
     result = synthesize_point(model, pt, rig.target, layout, label, preview)
     positions, frames = result.motion.positions, None
-    if preview:
-        rows = preview_rows(positions.shape[0])
-        positions, frames = positions[rows], rows + 1.0
+    events = result.event_frames
+    last = result.motion.frames
+    if preview:  # the coarse motion's frames spread over the full motion's
+        frames = 1.0 + PREVIEW_STEP * np.arange(positions.shape[0])
+        events = {k: int(v) * PREVIEW_STEP for k, v in events.items()}
+        last = int(frames[-1])
     action = rig_writer.write_action(rig, positions, label, action=_synth_action(rig.ob), frames=frames)
     action[SYNTH_PROP] = True
-    action["ingress_events"] = json.dumps(result.event_frames)
+    action["ingress_events"] = json.dumps(events)
     action["ingress_point"] = list(pt)
     action["ingress_preview"] = bool(preview)
     action.use_fake_user = False
     _set_if_changed(scene, "frame_start", 1)
-    _set_if_changed(scene, "frame_end", result.motion.frames)
-    _set_if_changed(scene.render, "fps", int(round(result.motion.fps)))
+    _set_if_changed(scene, "frame_end", last)
+    _set_if_changed(scene.render, "fps", int(round(result.motion.fps * (PREVIEW_STEP if preview else 1))))
     group.variance = result.variance if result.variance is not None else -1.0
     if result.variance is not None:
         group.certainty = max(0.0, 1.0 - group.variance / mmap.prior_variance)
@@ -219,16 +247,23 @@ def synthesize_scene(scene, point: tuple[float, float] | None = None,
 
 
 def synthesize_point(model, point, target, layout, name: str, preview: bool = False) -> SynthesisResult:
-    """core synthesize_at; preview: on the same prepared synthesiser with the collision passes off
-    (lengths and contacts stay), ~5x faster, for a point that is still moving."""
+    """core synthesize_at; preview: for a point that is still moving, the same prepared exemplars at
+    1/PREVIEW_STEP of the frame rate and without the collision passes (lengths and contacts stay),
+    ~7x faster (benchmarks/results/live.md has its deviation from the full motion)."""
     if not preview:
         return core_synthesis.synthesize_at(model, point, target, layout, name=name)
-    synth = core_synthesis.synthesizer(model.exemplars, core_synthesis.as_target(target), layout)
-    keep, synth.collide = synth.collide, False  # the object synthesize_at takes from the cache
-    try:
-        return core_synthesis.synthesize_at(model, point, target, layout, name=name)
-    finally:
-        synth.collide = keep
+    full = core_synthesis.synthesizer(model.exemplars, core_synthesis.as_target(target), layout)
+    quick = _preview_synth["synth"]
+    if _preview_synth["full"] is not full:
+        quick = copy.copy(full)  # shares the retargeted exemplars: nothing is prepared again
+        quick.fps = full.fps / PREVIEW_STEP
+        quick.ramp = int(round(core_synthesis.HOLD_RAMP * quick.fps))
+        quick.collide = False
+        _preview_synth.update(full=full, synth=quick)
+    pt = np.asarray(point, dtype=float).reshape(2)
+    result = quick.synthesize(model.map.weights(pt), name)
+    result.variance = float(model.map.variance(pt.reshape(1, 2))[0])
+    return result
 
 
 def preview_rows(n: int) -> np.ndarray:
@@ -300,6 +335,12 @@ LIVE = live.LiveUpdate("map point", _live_work)
 @persistent
 def _on_load(*_args) -> None:
     live.cancel_all()  # the scenes they would write to are about to be freed
+    _forget_drag()
+
+
+@persistent
+def _on_undo(*_args) -> None:
+    _forget_drag()  # undo rebuilds the datablocks the drag's preparation points at
 
 
 # ------------------------------------------------------------------------------------------
@@ -421,17 +462,25 @@ CLASSES = (
 )
 
 
+_HANDLERS = ((bpy.app.handlers.load_pre, _on_load), (bpy.app.handlers.undo_post, _on_undo),
+             (bpy.app.handlers.redo_post, _on_undo))
+
+
 def register_extra() -> None:
     props.add_settings("synthesis", INGRESS_PG_synthesis)
     map_model.add_point_listener(_on_point)
-    if _on_load not in bpy.app.handlers.load_pre:
-        bpy.app.handlers.load_pre.append(_on_load)
+    for handlers, fn in _HANDLERS:
+        if fn not in handlers:
+            handlers.append(fn)
 
 
 def unregister_extra() -> None:
     LIVE.cancel()
-    if _on_load in bpy.app.handlers.load_pre:
-        bpy.app.handlers.load_pre.remove(_on_load)
+    for handlers, fn in _HANDLERS:
+        if fn in handlers:
+            handlers.remove(fn)
+    _forget_drag()
+    _preview_synth.update(full=None, synth=None)
     map_model.remove_point_listener(_on_point)
     props.remove_settings("synthesis")
     _exemplars.update(key=None, list=None)
