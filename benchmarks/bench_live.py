@@ -6,9 +6,9 @@
 The whole sample library (every --step-th clip) is imported into a scene and the map trained by the
 operator; the manikin is the target.  Timed, medians over the moves of a random-walk drag:
 
-- drag step: the point set (its update only records it, ops_synthesis.LIVE) and the coalescer's timer
-  body (LIVE.tick: the preview, no collision passes, every 3rd frame keyed) -- pointer move to the
-  updated action;
+- drag step: the point set (its update only records it, ops_synthesis.LIVE) and the coalescer's
+  timer body (LIVE.tick: the preview, collisions at the keyframes only, every 3rd frame keyed) --
+  pointer move to the updated action;
 - release: LIVE.flush(), the full-quality motion for where the mouse let go;
 - Predict Live slider step: a Seat Offset step (+2 mm) and the layout channel's tick (preview);
 - --today: the same moves with the work done at once at full quality on each step (what every
@@ -95,7 +95,7 @@ def main() -> int:
                 map_model.set_point(scene, pt)
                 synth_live.tick()
                 drag.append(time.perf_counter() - a)
-                if k % 4 == 3:  # a release now and then
+                if k % 10 == 9:  # drags of 10 moves, then the mouse is released
                     a = time.perf_counter()
                     synth_live.flush()
                     release.append(time.perf_counter() - a)
@@ -111,8 +111,8 @@ def main() -> int:
         for pt in path[:: max(1, len(path) // 10)]:
             full = ops_synthesis.synthesize_point(model, pt, rig.target, layout, "f").motion.positions
             prev = ops_synthesis.synthesize_point(model, pt, rig.target, layout, "p", True).motion.positions
-            rows = ops_synthesis.PREVIEW_STEP * np.arange(prev.shape[0])
-            devs.append(_deviation(full, prev, rows))
+            rows = ops_synthesis.preview_rows(full.shape[0])
+            devs.append(_deviation(full, prev[rows], rows))
 
         # Predict Live: a layout slider
         side = PRESETS["car4_sedan"]

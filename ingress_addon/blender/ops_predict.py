@@ -261,7 +261,8 @@ def _live_work(scene_name: str, _value: Any, preview: bool) -> None:
         return
     _updating = True
     try:
-        predict_scene(scene, preview=preview)
+        with ops_synthesis.single_blas_thread():  # small matrices: a second BLAS thread only waits
+            predict_scene(scene, preview=preview)
     except _ERRORS as exc:
         group.last_message = str(exc)
     finally:

@@ -15,8 +15,8 @@ they were.  The synthesised action is marked ``ingress_synthesis`` and rewritten
 next run on the same rig, named after the point ("Synth (+0.12, -0.40)") or the group.
 
 Live (blender/live.py): a moving point only records the latest value; a timer then writes a fast
-preview (the blend with lengths and contacts but without the collision passes, keyed on every
-PREVIEW_STEP-th frame) while the point keeps moving, and the full-quality motion once it rests for
+preview (collision passes at the keyframes only, keyed on every PREVIEW_STEP-th frame) while the
+point keeps moving, and the full-quality motion once it rests for
 live.SETTLE seconds or the pick ends.  Background mode has no timers: the full motion at once.
 """
 
@@ -35,6 +35,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty
 
 from ..core.body.manikin import SEXES, Manikin, ManikinError
 from ..core.car.layout import LayoutError
+from ..core.map.blas import single_blas_thread
 from ..core.synthesis import synthesizer as core_synthesis
 from ..core.synthesis.synthesizer import SynthesisError, SynthesisResult
 from . import library, live, map_model, props, rig_writer
@@ -181,7 +182,7 @@ def _synth_action(ob):
 
 
 def _prepare(scene, group, preview: bool) -> tuple:
-    """(map, synthesis model, layout, rig target), every check done.  A drag's previews reuse the
+    """(map, synthesis model, layout, rig target, reused), every check done.  A drag's previews reuse the
     first preview's (the map, library and layout cannot change under a dragging mouse; the rig is
     looked up again by name and pointer); the full-quality run always checks afresh and ends the
     reuse, and so do undo, redo and file load (``_forget_drag``)."""
@@ -191,7 +192,7 @@ def _prepare(scene, group, preview: bool) -> tuple:
         prep = _drag["prep"]
         ob = bpy.data.objects.get(prep[4])
         if ob is not None and ob.as_pointer() == prep[5]:
-            return prep[:4]
+            return (*prep[:4], True)
     mmap = _checked_map(scene)
     exemplars = scene_exemplars(scene, mmap)
     try:
@@ -205,7 +206,7 @@ def _prepare(scene, group, preview: bool) -> tuple:
     model = core_synthesis.SynthesisModel(mmap, exemplars)
     prep = (mmap, model, layout, rig, rig.ob.name, rig.ob.as_pointer())
     _drag.update(key=key if preview else None, prep=prep if preview else None)
-    return prep[:4]
+    return (*prep[:4], False)
 
 
 def _forget_drag() -> None:
@@ -215,50 +216,62 @@ def _forget_drag() -> None:
 def synthesize_scene(scene, point: tuple[float, float] | None = None,
                      name: str | None = None, preview: bool = False) -> SynthesisResult:
     """Synthesise at the point (default: the map point) and write it to the chosen target.
-    preview: the fast drag preview (synthesize_point; keyed on every PREVIEW_STEP-th frame)."""
+    preview: the fast drag preview (synthesize_point; every PREVIEW_STEP-th frame and the last keyed)."""
     group = settings(scene)
-    mmap, model, layout, rig = _prepare(scene, group, preview)
+    mmap, model, layout, rig, reused = _prepare(scene, group, preview)
     pt = map_model.get_point(scene) if point is None else (float(point[0]), float(point[1]))
     label = name or core_synthesis.point_name(pt)
     result = synthesize_point(model, pt, rig.target, layout, label, preview)
     positions, frames = result.motion.positions, None
-    events = result.event_frames
-    last = result.motion.frames
-    if preview:  # the coarse motion's frames spread over the full motion's
-        frames = 1.0 + PREVIEW_STEP * np.arange(positions.shape[0])
-        events = {k: int(v) * PREVIEW_STEP for k, v in events.items()}
-        last = int(frames[-1])
+    if preview:
+        rows = preview_rows(positions.shape[0])
+        positions, frames = positions[rows], rows + 1.0
     action = rig_writer.write_action(rig, positions, label, action=_synth_action(rig.ob), frames=frames)
     action[SYNTH_PROP] = True
-    action["ingress_events"] = json.dumps(events)
+    action["ingress_events"] = json.dumps(result.event_frames)
     action["ingress_point"] = list(pt)
     action["ingress_preview"] = bool(preview)
     action.use_fake_user = False
     _set_if_changed(scene, "frame_start", 1)
-    _set_if_changed(scene, "frame_end", last)
-    _set_if_changed(scene.render, "fps", int(round(result.motion.fps * (PREVIEW_STEP if preview else 1))))
+    _set_if_changed(scene, "frame_end", result.motion.frames)
+    _set_if_changed(scene.render, "fps", int(round(result.motion.fps)))
     group.variance = result.variance if result.variance is not None else -1.0
     if result.variance is not None:
         group.certainty = max(0.0, 1.0 - group.variance / mmap.prior_variance)
     group.last_action = action.name
     group.last_message = " ".join(result.warnings)
-    _show_only(rig.ob)
+    if not reused:  # the drag's first preview has hidden the others already
+        _show_only(rig.ob)
     return result
 
 
+class _KeyframeCollisions:
+    """A synthesiser's projector with the collision passes at the keyframes only: the per-frame
+    projection keeps lengths and contacts but skips the collisions (most of a synthesis' time).
+    Measured (benchmarks/results/live.md) against the alternatives: no collisions at all, or a
+    third of the frame rate, were as fast or slower and deviated about twice as much."""
+
+    def __init__(self, projector: Any) -> None:
+        self._projector = projector
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._projector, name)
+
+    def project_contacts(self, points: Any, contacts: Any, collide: bool = True) -> Any:
+        return self._projector.project_contacts(points, contacts, False)
+
+
 def synthesize_point(model, point, target, layout, name: str, preview: bool = False) -> SynthesisResult:
-    """core synthesize_at; preview: for a point that is still moving, the same prepared exemplars at
-    1/PREVIEW_STEP of the frame rate and without the collision passes (lengths and contacts stay),
-    ~7x faster (benchmarks/results/live.md has its deviation from the full motion)."""
+    """core synthesize_at; preview: for a point that is still moving, the same prepared synthesiser
+    with collisions at the keyframes only (~2.5x faster; its deviation from the full motion is in
+    benchmarks/results/live.md)."""
     if not preview:
         return core_synthesis.synthesize_at(model, point, target, layout, name=name)
     full = core_synthesis.synthesizer(model.exemplars, core_synthesis.as_target(target), layout)
     quick = _preview_synth["synth"]
     if _preview_synth["full"] is not full:
         quick = copy.copy(full)  # shares the retargeted exemplars: nothing is prepared again
-        quick.fps = full.fps / PREVIEW_STEP
-        quick.ramp = int(round(core_synthesis.HOLD_RAMP * quick.fps))
-        quick.collide = False
+        quick.projector = _KeyframeCollisions(full.projector)
         _preview_synth.update(full=full, synth=quick)
     pt = np.asarray(point, dtype=float).reshape(2)
     result = quick.synthesize(model.map.weights(pt), name)
@@ -323,7 +336,8 @@ def _live_work(scene_name: str, point: tuple[float, float], preview: bool) -> No
     if not group.live:
         return
     try:
-        synthesize_scene(scene, point, preview=preview)
+        with single_blas_thread():  # tiny matrices: a second BLAS thread only waits for a core
+            synthesize_scene(scene, point, preview=preview)
     except (SynthesisSceneError, SynthesisError, rig_writer.RigError, ManikinError, LayoutError) as exc:
         group.last_message = str(exc)
 

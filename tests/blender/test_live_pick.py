@@ -215,13 +215,10 @@ def test_drag_is_coalesced_preview_then_full_on_release(mmap, deferred, monkeypa
     assert action["ingress_preview"]
     fc = ops_synthesis.library.action_fcurves(action)[0]
     keys = [k.co[0] for k in fc.keyframe_points]
-    step = ops_synthesis.PREVIEW_STEP
-    assert keys == [1 + step * i for i in range(len(keys))]  # a coarse motion spread over the frames
-    assert keys[-1] == scene.frame_end
+    assert keys == list(ops_synthesis.preview_rows(scene.frame_end) + 1.0)  # every 3rd and the last
     session.modal(ctx, event("LEFTMOUSE", "RELEASE", x, y))
     assert runs[-1] == (pytest.approx(latest), False) and len(runs) == 2
-    assert not action["ingress_preview"] and len(fc.keyframe_points) == scene.frame_end
-    assert abs(scene.frame_end - keys[-1]) <= step and len(fc.keyframe_points) > 2 * len(keys)
+    assert not action["ingress_preview"] and len(fc.keyframe_points) == scene.frame_end > len(keys)
     assert not bpy.app.timers.is_registered(ops_synthesis.LIVE._tick)
 
 
