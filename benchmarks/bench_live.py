@@ -81,24 +81,27 @@ def main() -> int:
         synth_live = ops_synthesis.LIVE
         ops_synthesis.synthesize_scene(scene, path[0])  # builds the manikin, prepares the synthesiser
 
-        drag, release = [], []
+        drag, release, drag_cpu, release_cpu = [], [], [], []
         if args.today:
             synth_live.deferred = False
             for pt in path:
-                a = time.perf_counter()
+                a, ac = time.perf_counter(), time.process_time()
                 map_model.set_point(scene, pt)
                 drag.append(time.perf_counter() - a)
+                drag_cpu.append(time.process_time() - ac)
         else:
             synth_live.deferred = True
             for k, pt in enumerate(path):
-                a = time.perf_counter()
+                a, ac = time.perf_counter(), time.process_time()
                 map_model.set_point(scene, pt)
                 synth_live.tick()
                 drag.append(time.perf_counter() - a)
+                drag_cpu.append(time.process_time() - ac)
                 if k % 10 == 9:  # drags of 10 moves, then the mouse is released
-                    a = time.perf_counter()
+                    a, ac = time.perf_counter(), time.process_time()
                     synth_live.flush()
                     release.append(time.perf_counter() - a)
+                    release_cpu.append(time.process_time() - ac)
             synth_live.cancel()
 
         # the preview's deviation from the full motion at the same points
@@ -124,13 +127,14 @@ def main() -> int:
         plive = ops_predict.LIVE
         plive.deferred = not args.today
         lay = props.settings(scene)
-        slider = []
+        slider, slider_cpu = [], []
         for _ in range(args.moves // 2):
-            a = time.perf_counter()
+            a, ac = time.perf_counter(), time.process_time()
             lay.s += 0.002
             if not args.today:
                 plive.tick()
             slider.append(time.perf_counter() - a)
+            slider_cpu.append(time.process_time() - ac)
         pdev = []
         if not args.today:
             plive.flush()
@@ -151,12 +155,13 @@ def main() -> int:
         what = ("today (each step full quality, uncoalesced)" if args.today
                 else "coalesced (preview, then full)")
         print(f"mode: {what}; {len(path)} drag moves, {len(slider)} slider steps")
-        print(f"drag step, pointer move -> updated action: median {ms(drag):.1f} ms "
-              f"(p90 {1000 * float(np.percentile(drag, 90)):.1f} ms; target 16 ms)")
+        print(f"drag step, pointer move -> updated action: median {ms(drag):.1f} ms wall, "
+              f"{ms(drag_cpu):.1f} ms CPU (p90 {1000 * float(np.percentile(drag, 90)):.1f} ms wall; target 16 ms)")
         if release:
-            print(f"release -> full-quality action: median {ms(release):.1f} ms "
-                  f"(max {1000 * max(release):.1f} ms; target 150 ms)")
-        print(f"Predict Live slider step: median {ms(slider):.1f} ms (target 33 ms)")
+            print(f"release -> full-quality action: median {ms(release):.1f} ms wall, "
+                  f"{ms(release_cpu):.1f} ms CPU (max {1000 * max(release):.1f} ms wall; target 150 ms)")
+        print(f"Predict Live slider step: median {ms(slider):.1f} ms wall, {ms(slider_cpu):.1f} ms CPU "
+              "(target 33 ms)")
         print(f"preview's largest joint deviation from the full motion: median "
               f"{1000 * statistics.median(devs):.1f} mm, max {1000 * max(devs):.1f} mm "
               f"over {len(devs)} points")
