@@ -7,7 +7,7 @@ The whole sample library (every --step-th clip) is imported into a scene and the
 operator; the manikin is the target.  Timed, medians over the moves of a random-walk drag:
 
 - drag step: the point set (its update only records it, ops_synthesis.LIVE) and the coalescer's
-  timer body (LIVE.tick: the preview, collisions at the keyframes only, every 3rd frame keyed) --
+  timer body (LIVE.tick: the preview, collisions per --collisions, every 3rd frame keyed) --
   pointer move to the updated action;
 - release: LIVE.flush(), the full-quality motion for where the mouse let go;
 - Predict Live slider step: a Seat Offset step (+2 mm) and the layout channel's tick (preview);
@@ -49,6 +49,8 @@ def main() -> int:
     ap.add_argument("--step", type=int, default=1, help="import every STEP-th clip (default all 80)")
     ap.add_argument("--moves", type=int, default=40)
     ap.add_argument("--today", action="store_true", help="time each step uncoalesced, full quality")
+    ap.add_argument("--collisions", choices=("none", "keyframes"), default=None,
+                    help="the preview's collision passes (default: ops_synthesis.PREVIEW_COLLISIONS)")
     args = ap.parse_args()
 
     import bpy
@@ -57,6 +59,8 @@ def main() -> int:
     from ingress_addon.blender import library, map_model, ops_predict, ops_synthesis, props
     from ingress_addon.core.car.layout import PRESETS
 
+    if args.collisions:
+        ops_synthesis.PREVIEW_COLLISIONS = args.collisions
     ingress_addon.register()
     try:
         scene = bpy.context.scene
@@ -154,9 +158,11 @@ def main() -> int:
         ms = lambda v: 1000 * statistics.median(v)  # noqa: E731
         what = ("today (each step full quality, uncoalesced)" if args.today
                 else "coalesced (preview, then full)")
-        print(f"mode: {what}; {len(path)} drag moves, {len(slider)} slider steps")
+        print(f"mode: {what}; preview collisions: {ops_synthesis.PREVIEW_COLLISIONS}; {len(path)} drag "
+              f"moves, {len(slider)} slider steps")
         print(f"drag step, pointer move -> updated action: median {ms(drag):.1f} ms wall, "
-              f"{ms(drag_cpu):.1f} ms CPU (p90 {1000 * float(np.percentile(drag, 90)):.1f} ms wall; target 16 ms)")
+              f"{ms(drag_cpu):.1f} ms CPU (p90 {1000 * float(np.percentile(drag, 90)):.1f} ms wall; "
+              "target 16 ms)")
         if release:
             print(f"release -> full-quality action: median {ms(release):.1f} ms wall, "
                   f"{ms(release_cpu):.1f} ms CPU (max {1000 * max(release):.1f} ms wall; target 150 ms)")

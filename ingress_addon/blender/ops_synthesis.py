@@ -15,8 +15,8 @@ they were.  The synthesised action is marked ``ingress_synthesis`` and rewritten
 next run on the same rig, named after the point ("Synth (+0.12, -0.40)") or the group.
 
 Live (blender/live.py): a moving point only records the latest value; a timer then writes a fast
-preview (collision passes at the keyframes only, keyed on every PREVIEW_STEP-th frame) while the
-point keeps moving, and the full-quality motion once it rests for
+preview (no collision passes, see PREVIEW_COLLISIONS; keyed on every PREVIEW_STEP-th frame) while
+the point keeps moving, and the full-quality motion once it rests for
 live.SETTLE seconds or the pick ends.  Background mode has no timers: the full motion at once.
 """
 
@@ -44,6 +44,10 @@ from . import manikin as manikin_scene
 SYNTH_PROP = "ingress_synthesis"
 PREVIEW_STEP = 3
 """The drag preview keys every PREVIEW_STEP-th frame (and the last); linear keys fill the rest."""
+PREVIEW_COLLISIONS = "none"
+"""The drag preview's collision passes: "none" (lengths and contacts only; ~4 ms for 80 exemplars)
+or "keyframes" (at the ~10 keyframes only: about half the deviation from the full motion, but
+10-50 ms, more than a 60 fps frame); benchmarks/results/live.md has both measured."""
 
 _exemplars: dict[str, Any] = {"key": None, "list": None}
 _drag: dict[str, Any] = {"key": None, "prep": None}
@@ -247,9 +251,7 @@ def synthesize_scene(scene, point: tuple[float, float] | None = None,
 
 class _KeyframeCollisions:
     """A synthesiser's projector with the collision passes at the keyframes only: the per-frame
-    projection keeps lengths and contacts but skips the collisions (most of a synthesis' time).
-    Measured (benchmarks/results/live.md) against the alternatives: no collisions at all, or a
-    third of the frame rate, were as fast or slower and deviated about twice as much."""
+    projection keeps lengths and contacts but skips the collisions (PREVIEW_COLLISIONS "keyframes")."""
 
     def __init__(self, projector: Any) -> None:
         self._projector = projector
@@ -263,16 +265,19 @@ class _KeyframeCollisions:
 
 def synthesize_point(model, point, target, layout, name: str, preview: bool = False) -> SynthesisResult:
     """core synthesize_at; preview: for a point that is still moving, the same prepared synthesiser
-    with collisions at the keyframes only (~2.5x faster; its deviation from the full motion is in
+    with fewer collision passes (PREVIEW_COLLISIONS; its deviation from the full motion is in
     benchmarks/results/live.md)."""
     if not preview:
         return core_synthesis.synthesize_at(model, point, target, layout, name=name)
     full = core_synthesis.synthesizer(model.exemplars, core_synthesis.as_target(target), layout)
     quick = _preview_synth["synth"]
-    if _preview_synth["full"] is not full:
+    if _preview_synth["full"] is not full or _preview_synth.get("mode") != PREVIEW_COLLISIONS:
         quick = copy.copy(full)  # shares the retargeted exemplars: nothing is prepared again
-        quick.projector = _KeyframeCollisions(full.projector)
-        _preview_synth.update(full=full, synth=quick)
+        if PREVIEW_COLLISIONS == "keyframes":
+            quick.projector = _KeyframeCollisions(full.projector)
+        else:
+            quick.collide = False
+        _preview_synth.update(full=full, synth=quick, mode=PREVIEW_COLLISIONS)
     pt = np.asarray(point, dtype=float).reshape(2)
     result = quick.synthesize(model.map.weights(pt), name)
     result.variance = float(model.map.variance(pt.reshape(1, 2))[0])

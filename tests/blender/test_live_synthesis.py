@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import bpy
+import numpy as np
 import pytest
 
 from ingress_addon.blender import library, map_model, ops_import, ops_predict, ops_synthesis, props
@@ -145,3 +146,27 @@ def test_import_layout_enum_items_are_kept_alive():
     assert first[0][0] == ops_import.SCENE_LAYOUT and len(first) > 1
     for a, b in zip(first, second):  # the very same string objects: nothing freed under Blender
         assert a[0] is b[0] and a[1] is b[1] and a[2] is b[2]
+
+
+@pytest.mark.parametrize("mode", ["none", "keyframes"])
+def test_preview_keeps_lengths_events_and_frames_of_the_full_motion(monkeypatch, mode):
+    """The drag preview skips collision passes, not the lengths and contacts: same frames and events,
+    every link its target length, and within a bounded distance of the full motion."""
+    from ingress_addon.core.body.manikin import link_lengths_of
+
+    _import(TRAIN)
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    scene = bpy.context.scene
+    monkeypatch.setattr(ops_synthesis, "PREVIEW_COLLISIONS", mode)
+    mmap = ops_synthesis._checked_map(scene)
+    model = ops_synthesis.core_synthesis.SynthesisModel(mmap, ops_synthesis.scene_exemplars(scene, mmap))
+    target = ops_synthesis.Manikin.from_stature(1.70)
+    layout = props.layout_from_scene(scene)
+    for pt in (tuple(mmap.latent[0]), tuple(mmap.latent.mean(0))):
+        full = ops_synthesis.synthesize_point(model, pt, target, layout, "f")
+        quick = ops_synthesis.synthesize_point(model, pt, target, layout, "p", preview=True)
+        assert quick.motion.frames == full.motion.frames and quick.event_frames == full.event_frames
+        lengths = np.stack([link_lengths_of(pose) for pose in quick.motion.positions])  # every frame
+        assert abs(lengths - target.link_lengths[None, :]).max() < 2e-3
+        assert quick.variance == pytest.approx(full.variance)
+        assert abs(quick.motion.positions - full.motion.positions).max() < 0.5
