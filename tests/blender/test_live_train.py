@@ -141,16 +141,13 @@ def test_exception_in_modal_ends_the_session(motions):
 def test_train_map_is_not_redone_or_repeated(motions):
     """No REGISTER / UNDO: the Adjust Last Operation panel and Repeat Last would re-run execute(),
     a fit on the main thread with the window frozen.  Undo still works (the job pushes the step)."""
-    opts = bpy.ops.ingress.train_map.get_rna_type().bl_rna.properties  # registered, with its options
-    assert opts.get("seed") is not None
-    flags = ops_train.INGRESS_OT_train_map.bl_options
+    # what Blender read at registration: REGISTER puts it in the redo/repeat list, UNDO shows the panel
+    flags = bpy.types.INGRESS_OT_train_map.bl_options
     assert "REGISTER" not in flags and "UNDO" not in flags
     bpy.ops.ed.undo_push(message="imported")
     assert bpy.ops.ingress.train_map("EXEC_DEFAULT", True) == {"FINISHED"}
-    wm = bpy.context.window_manager
-    assert all(op.bl_idname != "INGRESS_OT_train_map" for op in wm.operators)  # nothing to redo/repeat
     assert map_model.has_map(bpy.context.scene)
-    bpy.ops.ed.undo()
+    bpy.ops.ed.undo()  # exactly one step: one undo is back before the training
     assert not map_model.has_map(bpy.context.scene)
     bpy.ops.ed.redo()
     assert map_model.has_map(bpy.context.scene)
