@@ -142,8 +142,9 @@ def test_train_map_is_not_redone_or_repeated(motions):
     """No REGISTER / UNDO: the Adjust Last Operation panel and Repeat Last would re-run execute(),
     a fit on the main thread with the window frozen.  Undo still works (the job pushes the step)."""
     # what Blender read at registration: REGISTER puts it in the redo/repeat list, UNDO shows the panel
-    flags = bpy.types.INGRESS_OT_train_map.bl_options
+    flags = bpy.ops.ingress.train_map.bl_options  # the flags of the registered operator type
     assert "REGISTER" not in flags and "UNDO" not in flags
+    assert {"REGISTER", "UNDO"} <= bpy.ops.ingress.synthesize.bl_options  # (the check can see flags)
     bpy.ops.ed.undo_push(message="imported")
     assert bpy.ops.ingress.train_map("EXEC_DEFAULT", True) == {"FINISHED"}
     assert map_model.has_map(bpy.context.scene)
