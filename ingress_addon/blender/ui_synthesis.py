@@ -61,7 +61,10 @@ class INGRESS_PT_synthesis(SubPanel, bpy.types.Panel):
             if far:
                 box.label(text="Far from the data: the motion is a guess", icon="BLANK1")
         if group.last_action:
-            box.label(text=f"Action: {group.last_action}")
+            action = bpy.data.actions.get(group.last_action)
+            quick = action is not None and action.get("ingress_preview", False)
+            box.label(text=f"Action: {group.last_action}" + (" (preview)" if quick else ""),
+                      icon="SORTTIME" if quick else "NONE")
         for i, line in enumerate(_wrap(group.last_message, 40)):
             box.label(text=line, icon="INFO" if i == 0 else "BLANK1")
         row = layout.row(align=True)

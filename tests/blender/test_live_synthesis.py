@@ -170,3 +170,19 @@ def test_preview_keeps_lengths_events_and_frames_of_the_full_motion(monkeypatch,
         assert abs(lengths - target.link_lengths[None, :]).max() < 2e-3
         assert quick.variance == pytest.approx(full.variance)
         assert abs(quick.motion.positions - full.motion.positions).max() < 0.5
+
+
+def test_synthesis_panel_says_when_the_action_is_a_preview():
+    from _uilayout import draw_panel, texts
+
+    from ingress_addon.blender import ui_synthesis
+
+    _import(TRAIN)
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    scene = bpy.context.scene
+    ops_synthesis.synthesize_scene(scene, (0.0, 0.0), preview=True)
+    shown = texts(draw_panel(ui_synthesis.INGRESS_PT_synthesis))
+    assert any(t.startswith("Action: ") and t.endswith("(preview)") for t in shown)
+    ops_synthesis.synthesize_scene(scene, (0.0, 0.0))
+    shown = texts(draw_panel(ui_synthesis.INGRESS_PT_synthesis))
+    assert any(t.startswith("Action: ") for t in shown) and not any("(preview)" in t for t in shown)
