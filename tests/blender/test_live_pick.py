@@ -254,3 +254,28 @@ def test_region_geometry_helpers():
     beside.regions.append(Region("UI", 1000, 0, 250, 800))
     assert (1000, 0, 1250, 800) not in ops_map.occupied_rects(beside, beside.regions[0])
     assert map_overlay.in_rects(100, 100, rects)
+
+
+def test_unregistering_the_addon_mid_drag_leaves_nothing_running(mmap, deferred):
+    """Disabling the add-on during a pick with a live update pending: no timer, no handler, no
+    drawing, no status text left behind."""
+    import ingress_addon
+    from ingress_addon.blender import ops_predict
+
+    ops_synthesis.settings(bpy.context.scene).live = True
+    area = view3d()
+    session, ctx, ws = start(mmap, area)
+    x, y, _ = centre_of_square(session, area)
+    session.modal(ctx, event("LEFTMOUSE", "PRESS", x, y))
+    assert bpy.app.timers.is_registered(ops_synthesis.LIVE._tick)
+    handlers = [(h, fn) for h, fn in ops_synthesis._HANDLERS]
+    assert all(fn in h for h, fn in handlers)
+    ingress_addon.unregister()
+    try:
+        assert not bpy.app.timers.is_registered(ops_synthesis.LIVE._tick)
+        assert not bpy.app.timers.is_registered(ops_predict.LIVE._tick)
+        assert not any(fn in h for h, fn in handlers)
+        assert ops_map._draw == {"handler": None, "session": None} and ws.showing is None
+        assert not hasattr(bpy.types.Scene, "ingress")
+    finally:
+        ingress_addon.register()
