@@ -190,8 +190,10 @@ def _prepare(scene, group, preview: bool) -> tuple:
     first preview's (the map, library and layout cannot change under a dragging mouse; the rig is
     looked up again by name and pointer); the full-quality run always checks afresh and ends the
     reuse, and so do undo, redo and file load (``_forget_drag``)."""
-    key = (scene.as_pointer(), props.settings(scene).map.model_token, group.target,
-           group.armature.name if group.armature is not None else "")
+    lay = props.settings(scene)
+    key = (scene.as_pointer(), lay.map.model_token, group.target,
+           group.armature.name if group.armature is not None else "", _manikin_params(group),
+           lay.door_side, tuple(float(getattr(lay, name)) for name, _, _ in props.LENGTH_PROPS))
     if preview and _drag["key"] == key:
         prep = _drag["prep"]
         ob = bpy.data.objects.get(prep[4])
@@ -423,6 +425,7 @@ class INGRESS_OT_synthesize(bpy.types.Operator):
                 # moving the point must not re-synthesise (and rename the action after the point);
                 # toggling Live off and on would, as assigning it fires its update even unchanged
                 LIVE.cancel()
+                _forget_drag()
                 with quiet_point():
                     map_model.set_point(scene, point)
         except _ERRORS as exc:

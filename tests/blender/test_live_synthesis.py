@@ -186,3 +186,31 @@ def test_synthesis_panel_says_when_the_action_is_a_preview():
     ops_synthesis.synthesize_scene(scene, (0.0, 0.0))
     shown = texts(draw_panel(ui_synthesis.INGRESS_PT_synthesis))
     assert any(t.startswith("Action: ") for t in shown) and not any("(preview)" in t for t in shown)
+
+
+def test_drag_preparation_is_not_reused_for_another_body(monkeypatch):
+    """The previews of one drag reuse its checks and rig mapping; a changed stature (or layout) must
+    not get the old manikin's."""
+    from ingress_addon.blender import manikin
+
+    _import(TRAIN)
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    scene = bpy.context.scene
+    group = ops_synthesis.settings(scene)
+    group.live, group.target, group.use_percentile, group.stature = True, "MANIKIN", False, 1.75
+    live = ops_synthesis.LIVE
+    monkeypatch.setattr(live, "deferred", True)
+    try:
+        map_model.set_point(scene, (0.0, 0.0))
+        live.tick()
+        assert bpy.data.objects[manikin.OBJECT_NAME]["ingress_stature"] == pytest.approx(1.75)
+        map_model.set_point(scene, (0.05, 0.0))
+        live.tick()  # same drag: reused
+        assert ops_synthesis._drag["key"] is not None
+        live.cancel()  # the drag ends without a full run (e.g. Live turned off meanwhile)
+        group.stature = 1.60
+        map_model.set_point(scene, (0.1, 0.0))
+        live.tick()
+        assert bpy.data.objects[manikin.OBJECT_NAME]["ingress_stature"] == pytest.approx(1.60)
+    finally:
+        live.cancel()
