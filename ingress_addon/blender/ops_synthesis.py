@@ -362,6 +362,31 @@ def _on_load(*_args) -> None:
 @persistent
 def _on_undo(*_args) -> None:
     _forget_drag()  # undo rebuilds the datablocks the drag's preparation points at
+    scene = getattr(bpy.context, "scene", None)
+    if scene is not None:
+        resync_after_undo(scene)
+
+
+def resync_after_undo(scene) -> bool:
+    """In the window the full-quality motion comes from a timer after the UI pushed its undo step,
+    so undo or redo can land on a preview, or on a point whose action was written later: then ask
+    the live channel for the point again (True).  Background mode synthesises at once: never."""
+    if not LIVE.deferred or not hasattr(scene, "ingress") or not settings(scene).live:
+        return False
+    try:
+        rig = _target_rig(scene, settings(scene), create=False)
+    except (SynthesisSceneError, rig_writer.RigError, ManikinError):
+        return False
+    action = _synth_action(rig.ob) if rig is not None else None
+    if action is None:
+        return False
+    point = map_model.get_point(scene)
+    done = tuple(action.get("ingress_point", ()))
+    if action.get("ingress_preview", False) or len(done) != 2 or max(
+            abs(a - b) for a, b in zip(done, point)) > 1e-6:
+        LIVE.request(scene, point)
+        return True
+    return False
 
 
 # ------------------------------------------------------------------------------------------

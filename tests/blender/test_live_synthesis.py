@@ -214,3 +214,30 @@ def test_drag_preparation_is_not_reused_for_another_body(monkeypatch):
         assert bpy.data.objects[manikin.OBJECT_NAME]["ingress_stature"] == pytest.approx(1.60)
     finally:
         live.cancel()
+
+
+def test_undo_landing_on_a_preview_or_another_point_asks_for_the_full_motion(monkeypatch):
+    """In the window the UI pushes the undo step of a Point-field drag before the timer writes the
+    full motion; after undo / redo the add-on asks for the point again."""
+    _import(TRAIN)
+    assert bpy.ops.ingress.train_map() == {"FINISHED"}
+    scene = bpy.context.scene
+    group = ops_synthesis.settings(scene)
+    group.live = True
+    ops_synthesis.synthesize_scene(scene, (0.0, 0.0))  # a full motion at the map point (0, 0)
+    live = ops_synthesis.LIVE
+    assert not ops_synthesis.resync_after_undo(scene)  # background: never (all synchronous)
+    monkeypatch.setattr(live, "deferred", True)
+    try:
+        assert not ops_synthesis.resync_after_undo(scene)  # the action matches the point
+        with ops_synthesis.quiet_point():
+            map_model.set_point(scene, (0.2, 0.1))  # the state an undo step may hold
+        assert ops_synthesis.resync_after_undo(scene) and live.pending[1] == pytest.approx((0.2, 0.1))
+        live.cancel()
+        ops_synthesis.synthesize_scene(scene, (0.2, 0.1), preview=True)
+        assert ops_synthesis.resync_after_undo(scene)  # a preview: the full motion is asked for
+        live.flush()
+        assert not bpy.data.actions[group.last_action]["ingress_preview"]
+        assert not ops_synthesis.resync_after_undo(scene)
+    finally:
+        live.cancel()
