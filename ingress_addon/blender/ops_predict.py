@@ -22,8 +22,9 @@ Live: a layout slider fires an update per step; ``on_layout_changed`` only asks 
 third frame keyed, no clearance) while the slider moves and the full prediction once it rests.
 
 The strategy enum's items keep their number whatever else is imported (a stable hash of the label),
-so a new strategy that sorts earlier does not change the selection; the items are kept alive
-(Blender's EnumProperty keeps pointers to the strings an items callback returns).
+so a new strategy that sorts earlier does not change the selection; item 0, the default until one is
+chosen, is "First (<the first strategy by name>)"; the items are kept alive (Blender's EnumProperty
+keeps pointers to the strings an items callback returns).
 """
 
 from __future__ import annotations
@@ -52,7 +53,8 @@ _cache: dict[str, Any] = {"key": None, "predictor": None}
 _strategy_items: list[tuple[str, str, str, int]] = []
 _strategy_item: dict[str, tuple[str, str, str, int]] = {}
 """Every item ever returned, by label: Blender keeps pointers to an items callback's strings."""
-_NO_ITEMS = [(NO_STRATEGY, "(no strategy)", "Import motions with a strategy label first", 0)]
+_first_item: dict[str, tuple[str, str, str, int]] = {}
+"""The number-0 item (the default: the first strategy), by the strategy it names."""
 _updating = False
 
 
@@ -79,9 +81,16 @@ def _strategies(self, context) -> list[tuple[str, str, str, int]]:
         if item[3] not in used:
             used.add(item[3])
             items.append(item)
-    if [it[0] for it in _strategy_items] != [it[0] for it in items]:
+    first = labels[0] if labels else ""
+    if first not in _first_item:
+        _first_item[first] = (
+            (NO_STRATEGY, f"First ({first.replace('_', ' ')})", "The first strategy by name, until you "
+             "choose one", 0) if first else
+            (NO_STRATEGY, "(no strategy)", "Import motions with a strategy label first", 0))
+    items = [_first_item[first], *items]
+    if _strategy_items != items:
         _strategy_items[:] = items
-    return _strategy_items or _NO_ITEMS
+    return _strategy_items
 
 
 class INGRESS_PG_predict(bpy.types.PropertyGroup):
@@ -197,7 +206,9 @@ def predict_scene(scene, preview: bool = False) -> core_predict.Prediction:
         pt = map_model.get_point(scene)
         map_weights = dict(zip(mmap.ids, (float(w) for w in np.ravel(mmap.weights(np.asarray(pt))))))
         strategy = f"({pt[0]:+.2f}, {pt[1]:+.2f})"
-    elif not strategy or strategy == NO_STRATEGY or strategy not in predictor.strategies:
+    elif strategy in ("", NO_STRATEGY) and predictor.strategies:
+        strategy = sorted(predictor.strategies)[0]  # the default item: the first strategy by name
+    if map_weights is None and strategy not in predictor.strategies:
         raise PredictSceneError(f"no captured motion of strategy '{strategy}' in the library "
                                 f"(strategies: {', '.join(predictor.strategies) or 'none'})")
     body = _target_body(scene)

@@ -123,10 +123,27 @@ def test_strategy_selection_survives_a_strategy_that_sorts_earlier():
     _import(["car1_small_wagon_A_head_first_F05_t0"])  # "A_..." sorts before "B_..."
     assert group.strategy == "B_hips_first"
     items = ops_predict._strategies(group, bpy.context)
-    assert [i[0] for i in items] == ["A_head_first", "B_hips_first"]
+    assert [i[0] for i in items] == [ops_predict.NO_STRATEGY, "A_head_first", "B_hips_first"]
     again = ops_predict._strategies(group, bpy.context)
-    assert again is items and all(a[0] is b[0] for a, b in zip(items, again))  # the same strings
-    assert items[1][3] == ops_predict.strategy_number("B_hips_first")
+    assert again is items and all(a[0] is b[0] and a[1] is b[1] for a, b in zip(items, again))
+    assert items[2][3] == ops_predict.strategy_number("B_hips_first")
+
+
+def test_unchosen_strategy_is_the_first_by_name():
+    """The default (nothing chosen yet) predicts the first strategy, as the old position-0 item did,
+    and says so, without Blender's 'current value matches no enum' for the unset property."""
+    from ingress_addon.core.car.layout import PRESETS
+
+    scene = bpy.context.scene
+    _import(["car1_small_wagon_B_hips_first_F50_t0", "car2_wagon_B_hips_first_M95_t1",
+             "car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0"])
+    group = ops_predict.settings(scene)
+    assert group.strategy == ops_predict.NO_STRATEGY
+    assert ops_predict._strategies(group, bpy.context)[0][1] == "First (A head first)"
+    props.store_layout(scene, PRESETS["car3_sports"])
+    pred = ops_predict.predict_scene(scene)
+    assert pred.motion.name == "Predicted A_head_first"
+    assert all(i.startswith("car") and "_A_head_first_" in i for i in pred.weights)
 
 
 def test_no_strategy_item_is_selectable_and_refused_with_a_message():
