@@ -13,28 +13,48 @@ Everything that can fail (no map, a stale map, a rig that does not map, bad layo
 the motion computed before the scene is touched: on failure the rig's actions and the scene are as
 they were.  The synthesised action is marked ``ingress_synthesis`` and rewritten in place by the
 next run on the same rig, named after the point ("Synth (+0.12, -0.40)") or the group.
+
+Live (blender/live.py): a moving point only records the latest value; a timer then writes a fast
+preview (no collision passes, see PREVIEW_COLLISIONS; keyed on every PREVIEW_STEP-th frame) while
+the point keeps moving, and the full-quality motion once it rests for
+live.SETTLE seconds or the pick ends.  Background mode has no timers: the full motion at once.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import os
+from contextlib import contextmanager
 from typing import Any
 
 import bpy
+import numpy as np
+from bpy.app.handlers import persistent
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty, StringProperty
 
 from ..core import limits
 from ..core.body.manikin import SEXES, Manikin, ManikinError
 from ..core.car.layout import LayoutError
+from ..core.map.blas import single_blas_thread
 from ..core.synthesis import synthesizer as core_synthesis
 from ..core.synthesis.synthesizer import SynthesisError, SynthesisResult
-from . import library, map_model, props, rig_writer
+from . import library, live, map_model, props, rig_writer
 from . import manikin as manikin_scene
 
 SYNTH_PROP = "ingress_synthesis"
+PREVIEW_STEP = 3
+"""The drag preview keys every PREVIEW_STEP-th frame (and the last); linear keys fill the rest."""
+PREVIEW_COLLISIONS = "none"
+"""The drag preview's collision passes: "none" (lengths and contacts only; ~4 ms for 80 exemplars)
+or "keyframes" (at the ~10 keyframes only: about half the deviation from the full motion, but
+10-50 ms, more than a 60 fps frame); benchmarks/results/live.md has both measured."""
 
 _exemplars: dict[str, Any] = {"key": None, "list": None}
+_drag: dict[str, Any] = {"key": None, "prep": None}
+_preview_synth: dict[str, Any] = {"full": None, "synth": None}
+_quiet = {"depth": 0}
+"""> 0 while the point is moved by code that has synthesised already (a group representative)."""
 
 
 class SynthesisSceneError(ValueError):
@@ -42,11 +62,20 @@ class SynthesisSceneError(ValueError):
 
 
 def _on_live(self, context) -> None:
-    if self.live:
-        try:
-            synthesize_scene(self.id_data)
-        except (SynthesisSceneError, SynthesisError, rig_writer.RigError, ManikinError, LayoutError) as exc:
-            self.last_message = str(exc)
+    # Blender runs an update on every assignment, also of an unchanged value: only a change to on
+    # synthesises (and it goes through the coalescer like a point move)
+    if self.live and not _quiet["depth"]:
+        LIVE.request(self.id_data, map_model.get_point(self.id_data))
+
+
+@contextmanager
+def quiet_point():
+    """Within: moving the map point does not re-synthesise (the caller has written the motion)."""
+    _quiet["depth"] += 1
+    try:
+        yield
+    finally:
+        _quiet["depth"] -= 1
 
 
 def _is_armature(self, ob) -> bool:
@@ -159,11 +188,21 @@ def _synth_action(ob):
     return action if action is not None and action.get(SYNTH_PROP) else None
 
 
-def synthesize_scene(scene, point: tuple[float, float] | None = None,
-                     name: str | None = None) -> SynthesisResult:
-    """Synthesise at the point (default: the map point) and write it to the chosen target."""
+def _prepare(scene, group, preview: bool) -> tuple:
+    """(map, synthesis model, layout, rig target, reused), every check done.  A drag's previews reuse the
+    first preview's (the map, library and layout cannot change under a dragging mouse; the rig is
+    looked up again by name and pointer); the full-quality run always checks afresh and ends the
+    reuse, and so do undo, redo and file load (``_forget_drag``)."""
+    lay = props.settings(scene)
+    key = (scene.as_pointer(), lay.map.model_token, group.target,
+           group.armature.name if group.armature is not None else "", _manikin_params(group),
+           lay.door_side, tuple(float(getattr(lay, name)) for name, _, _ in props.LENGTH_PROPS))
+    if preview and _drag["key"] == key:
+        prep = _drag["prep"]
+        ob = bpy.data.objects.get(prep[4])
+        if ob is not None and ob.as_pointer() == prep[5]:
+            return (*prep[:4], True)
     mmap = _checked_map(scene)
-    group = settings(scene)
     exemplars = scene_exemplars(scene, mmap)
     try:
         layout = props.layout_from_scene(scene)
@@ -173,25 +212,93 @@ def synthesize_scene(scene, point: tuple[float, float] | None = None,
         stature, sex, pct = _manikin_params(group)
         Manikin.from_stature(stature, sex, pct)  # raises before anything is built
     rig = _target_rig(scene, group, create=True)
-    pt = map_model.get_point(scene) if point is None else (float(point[0]), float(point[1]))
     model = core_synthesis.SynthesisModel(mmap, exemplars)
+    prep = (mmap, model, layout, rig, rig.ob.name, rig.ob.as_pointer())
+    _drag.update(key=key if preview else None, prep=prep if preview else None)
+    return (*prep[:4], False)
+
+
+def _forget_drag() -> None:
+    _drag.update(key=None, prep=None)
+
+
+def synthesize_scene(scene, point: tuple[float, float] | None = None,
+                     name: str | None = None, preview: bool = False) -> SynthesisResult:
+    """Synthesise at the point (default: the map point) and write it to the chosen target.
+    preview: the fast drag preview (synthesize_point; every PREVIEW_STEP-th frame and the last keyed)."""
+    group = settings(scene)
+    mmap, model, layout, rig, reused = _prepare(scene, group, preview)
+    pt = map_model.get_point(scene) if point is None else (float(point[0]), float(point[1]))
     label = name or core_synthesis.point_name(pt)
-    result = core_synthesis.synthesize_at(model, pt, rig.target, layout, name=label)
-    action = rig_writer.write_action(rig, result.motion.positions, label, action=_synth_action(rig.ob))
+    result = synthesize_point(model, pt, rig.target, layout, label, preview)
+    positions, frames = result.motion.positions, None
+    if preview:
+        rows = preview_rows(positions.shape[0])
+        positions, frames = positions[rows], rows + 1.0
+    action = rig_writer.write_action(rig, positions, label, action=_synth_action(rig.ob), frames=frames)
     action[SYNTH_PROP] = True
     action["ingress_events"] = json.dumps(result.event_frames)
     action["ingress_point"] = list(pt)
+    action["ingress_preview"] = bool(preview)
     action.use_fake_user = False
-    scene.frame_start = 1
-    scene.frame_end = result.motion.frames
-    scene.render.fps = int(round(result.motion.fps))
+    _set_if_changed(scene, "frame_start", 1)
+    _set_if_changed(scene, "frame_end", result.motion.frames)
+    _set_if_changed(scene.render, "fps", int(round(result.motion.fps)))
     group.variance = result.variance if result.variance is not None else -1.0
     if result.variance is not None:
         group.certainty = max(0.0, 1.0 - group.variance / mmap.prior_variance)
     group.last_action = action.name
     group.last_message = " ".join(result.warnings)
-    _show_only(rig.ob)
+    if not reused:  # the drag's first preview has hidden the others already
+        _show_only(rig.ob)
     return result
+
+
+class _KeyframeCollisions:
+    """A synthesiser's projector with the collision passes at the keyframes only: the per-frame
+    projection keeps lengths and contacts but skips the collisions (PREVIEW_COLLISIONS "keyframes")."""
+
+    def __init__(self, projector: Any) -> None:
+        self._projector = projector
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._projector, name)
+
+    def project_contacts(self, points: Any, contacts: Any, collide: bool = True) -> Any:
+        return self._projector.project_contacts(points, contacts, False)
+
+
+def synthesize_point(model, point, target, layout, name: str, preview: bool = False) -> SynthesisResult:
+    """core synthesize_at; preview: for a point that is still moving, the same prepared synthesiser
+    with fewer collision passes (PREVIEW_COLLISIONS; its deviation from the full motion is in
+    benchmarks/results/live.md)."""
+    if not preview:
+        return core_synthesis.synthesize_at(model, point, target, layout, name=name)
+    full = core_synthesis.synthesizer(model.exemplars, core_synthesis.as_target(target), layout)
+    quick = _preview_synth["synth"]
+    if _preview_synth["full"] is not full or _preview_synth.get("mode") != PREVIEW_COLLISIONS:
+        quick = copy.copy(full)  # shares the retargeted exemplars: nothing is prepared again
+        if PREVIEW_COLLISIONS == "keyframes":
+            quick.projector = _KeyframeCollisions(full.projector)
+        else:
+            quick.collide = False
+        _preview_synth.update(full=full, synth=quick, mode=PREVIEW_COLLISIONS)
+    pt = np.asarray(point, dtype=float).reshape(2)
+    result = quick.synthesize(model.map.weights(pt), name)
+    result.variance = float(model.map.variance(pt.reshape(1, 2))[0])
+    return result
+
+
+def preview_rows(n: int) -> np.ndarray:
+    """Rows keyed by the preview: every PREVIEW_STEP-th frame and the last."""
+    rows = np.arange(0, n, PREVIEW_STEP)
+    return rows if rows[-1] == n - 1 else np.append(rows, n - 1)
+
+
+def _set_if_changed(owner, attr: str, value) -> None:
+    # an assignment tags the depsgraph even when the value is the same: skip it during a drag
+    if getattr(owner, attr) != value:
+        setattr(owner, attr, value)
 
 
 def _show_only(ob) -> None:
@@ -199,10 +306,10 @@ def _show_only(ob) -> None:
     for action in library.library_actions():
         arm = action.ingress.armature
         if arm is not None and arm != ob:
-            arm.hide_viewport = True
-            arm.hide_render = True
-    ob.hide_viewport = False
-    ob.hide_render = False
+            _set_if_changed(arm, "hide_viewport", True)
+            _set_if_changed(arm, "hide_render", True)
+    _set_if_changed(ob, "hide_viewport", False)
+    _set_if_changed(ob, "hide_render", False)
 
 
 def scene_for_result(scene, result: SynthesisResult, target: Manikin, layout) -> bpy.types.Object:
@@ -224,15 +331,65 @@ def scene_for_result(scene, result: SynthesisResult, target: Manikin, layout) ->
 
 
 def _on_point(scene, point) -> None:
-    if not hasattr(scene, "ingress"):
+    if not hasattr(scene, "ingress") or _quiet["depth"]:
+        return
+    if settings(scene).live:
+        LIVE.request(scene, (float(point[0]), float(point[1])))
+
+
+def _live_work(scene_name: str, point: tuple[float, float], preview: bool) -> None:
+    """The coalescer's work: the latest point, if the scene is still there and still Live."""
+    scene = bpy.data.scenes.get(scene_name)
+    if scene is None or not hasattr(scene, "ingress"):
         return
     group = settings(scene)
     if not group.live:
         return
     try:
-        synthesize_scene(scene, point)
+        with single_blas_thread():  # tiny matrices: a second BLAS thread only waits for a core
+            synthesize_scene(scene, point, preview=preview)
     except (SynthesisSceneError, SynthesisError, rig_writer.RigError, ManikinError, LayoutError) as exc:
         group.last_message = str(exc)
+
+
+LIVE = live.LiveUpdate("map point", _live_work)
+"""The map point's coalescer (the pick flushes it on release)."""
+
+
+@persistent
+def _on_load(*_args) -> None:
+    live.cancel_all()  # the scenes they would write to are about to be freed
+    _forget_drag()
+
+
+@persistent
+def _on_undo(*_args) -> None:
+    _forget_drag()  # undo rebuilds the datablocks the drag's preparation points at
+    scene = getattr(bpy.context, "scene", None)
+    if scene is not None:
+        resync_after_undo(scene)
+
+
+def resync_after_undo(scene) -> bool:
+    """In the window the full-quality motion comes from a timer after the UI pushed its undo step,
+    so undo or redo can land on a preview, or on a point whose action was written later: then ask
+    the live channel for the point again (True).  Background mode synthesises at once: never."""
+    if not LIVE.deferred or not hasattr(scene, "ingress") or not settings(scene).live:
+        return False
+    try:
+        rig = _target_rig(scene, settings(scene), create=False)
+    except (SynthesisSceneError, rig_writer.RigError, ManikinError):
+        return False
+    action = _synth_action(rig.ob) if rig is not None else None
+    if action is None:
+        return False
+    point = map_model.get_point(scene)
+    done = tuple(action.get("ingress_point", ()))
+    if action.get("ingress_preview", False) or len(done) != 2 or max(
+            abs(a - b) for a, b in zip(done, point)) > 1e-6:
+        LIVE.request(scene, point)
+        return True
+    return False
 
 
 # ------------------------------------------------------------------------------------------
@@ -293,12 +450,12 @@ class INGRESS_OT_synthesize(bpy.types.Operator):
                 point, name = centres[self.group], f"Synth {self.group}"
             result = synthesize_scene(scene, point, name)
             if point is not None:
-                group = settings(scene)
-                live, group.live = group.live, False  # moving the point must not re-synthesise
-                try:
+                # moving the point must not re-synthesise (and rename the action after the point);
+                # toggling Live off and on would, as assigning it fires its update even unchanged
+                LIVE.cancel()
+                _forget_drag()
+                with quiet_point():
                     map_model.set_point(scene, point)
-                finally:
-                    group.live = live
         except _ERRORS as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -360,12 +517,25 @@ CLASSES = (
 )
 
 
+_HANDLERS = ((bpy.app.handlers.load_pre, _on_load), (bpy.app.handlers.undo_post, _on_undo),
+             (bpy.app.handlers.redo_post, _on_undo))
+
+
 def register_extra() -> None:
     props.add_settings("synthesis", INGRESS_PG_synthesis)
     map_model.add_point_listener(_on_point)
+    for handlers, fn in _HANDLERS:
+        if fn not in handlers:
+            handlers.append(fn)
 
 
 def unregister_extra() -> None:
+    LIVE.cancel()
+    for handlers, fn in _HANDLERS:
+        if fn in handlers:
+            handlers.remove(fn)
+    _forget_drag()
+    _preview_synth.update(full=None, synth=None)
     map_model.remove_point_listener(_on_point)
     props.remove_settings("synthesis")
     _exemplars.update(key=None, list=None)
