@@ -115,7 +115,7 @@ def _json_default(v: Any) -> Any:
 
 def export_synthesis(path: str, result, target, layout, point) -> str:
     """A core SynthesisResult as .fbx / .glb with the same sidecar as its BVH export."""
-    from ..cli.synthesize import sidecar
+    from ..core.io.bvh_export import synthesis_sidecar as sidecar
 
     return export_motion(path, result.motion.positions, result.motion.fps, target,
                          sidecar(result, target, layout, point),

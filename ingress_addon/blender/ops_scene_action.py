@@ -6,7 +6,7 @@ keyframes on a Rigify rig), its bones are mapped with the same joint mapping as 
 RIGIFY_DEF) and the
 joint positions are read from the *evaluated* pose, frame by frame (depsgraph: constraints,
 drivers and parenting included), never from the raw F-curves.  The joints then take the same
-route as a C3D trial (core.io.c3d_capture.capture_from_joints): a canonical-skeleton BVH through
+route as a C3D trial (core.io.capture.capture_from_joints): a canonical-skeleton BVH through
 Blender's BVH importer, so the library motion is a plain library armature + action like any
 other.  The user's armature and action are left as they were.
 """
@@ -21,7 +21,7 @@ from ..core.body.skeleton import JOINTS
 from ..core.car import layout as core_layout
 from ..core.car.layout import LayoutError
 from ..core.io.bvh import END_SITE_SUFFIX
-from ..core.io.c3d_capture import capture_from_joints
+from ..core.io.capture import capture_from_joints
 from ..core.io.naming import MappingError, map_skeleton
 from . import library
 from .ops_import import SCENE_LAYOUT, _layout_items

@@ -480,7 +480,7 @@ class INGRESS_OT_export_synthesis_bvh(bpy.types.Operator):
         return _has_map(context)
 
     def execute(self, context) -> set:
-        from ..cli.synthesize import sidecar
+        from ..core.io.bvh_export import synthesis_sidecar as sidecar
         from ..core.io.bvh_export import write_bvh
 
         scene = context.scene

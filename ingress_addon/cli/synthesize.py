@@ -114,20 +114,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def sidecar(result, target: Manikin, layout, point) -> dict:
-    """The JSON sidecar of an exported synthesis (read back by the add-on's import and training)."""
-    return {"synthetic": True, "generator": "ingress_addon synthesis", "layout": layout.to_dict(),
-            "strategy": "", "subject": {"id": target.name, "stature": target.stature},
-            "fps": result.motion.fps, "frames": result.motion.frames, "events": dict(result.event_frames),
-            "point": [float(point[0]), float(point[1])], "variance": result.variance,
-            "taking_part": list(result.taking_part), "warnings": list(result.warnings)}
-
-
 def _write_bvh(out: str, result, target: Manikin, layout, point) -> None:
-    from ..core.io.bvh_export import write_bvh
+    from ..core.io.bvh_export import synthesis_sidecar, write_bvh
 
     # write_bvh writes the BVH and its sidecar as one atomic pair (core.atomic.write_all)
-    write_bvh(out, result.motion.positions, result.motion.fps, target, sidecar(result, target, layout, point))
+    write_bvh(out, result.motion.positions, result.motion.fps, target,
+              synthesis_sidecar(result, target, layout, point))
 
 
 def _write_exchange(out: str, result, target: Manikin, layout, point) -> None:

@@ -223,8 +223,8 @@ def test_far_point_warns_and_stale_map_is_refused(trained_scene):
 
 def test_exported_bvh_reimports_with_its_events(tmp_path, exemplars):
     from ingress_addon.blender import library
-    from ingress_addon.cli.synthesize import sidecar
     from ingress_addon.core.body.manikin import Manikin
+    from ingress_addon.core.io.bvh_export import synthesis_sidecar as sidecar
     from ingress_addon.core.io.bvh_export import write_bvh
 
     target = Manikin.from_stature(1.68)

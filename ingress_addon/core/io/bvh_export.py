@@ -91,6 +91,16 @@ def bvh_text(positions: np.ndarray, fps: float, target: Manikin) -> str:
     return "\n".join(lines) + "\n"
 
 
+def synthesis_sidecar(result: Any, target: Manikin, layout: Any, point: Any) -> dict[str, Any]:
+    """The JSON sidecar of an exported synthesis (a core SynthesisResult), read back by the add-on's
+    import and training; one format for the CLI, the sidebar's export and FBX / glTF files."""
+    return {"synthetic": True, "generator": "ingress_addon synthesis", "layout": layout.to_dict(),
+            "strategy": "", "subject": {"id": target.name, "stature": target.stature},
+            "fps": result.motion.fps, "frames": result.motion.frames, "events": dict(result.event_frames),
+            "point": [float(point[0]), float(point[1])], "variance": result.variance,
+            "taking_part": list(result.taking_part), "warnings": list(result.warnings)}
+
+
 def write_bvh(path: str | os.PathLike, positions: np.ndarray, fps: float, target: Manikin,
               sidecar: dict[str, Any] | None = None) -> str:
     """Write the BVH (and ``<stem>.json`` when a sidecar is given) as one atomic pair

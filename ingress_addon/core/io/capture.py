@@ -18,6 +18,8 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from ..body.skeleton import EVENTS, Motion
 from ..car import layout as core_layout
 from ..car.layout import Layout, LayoutError
@@ -219,6 +221,32 @@ def load_capture(
                       layout=chosen, layout_source=source, sidecar=sidecar,
                       warnings=list(conversion.warnings), bvh_text=bvh_text, source_info=source_info)
     motion.meta.update(layout=chosen.to_dict(), strategy=capture.strategy, subject=capture.subject)
+    if detect:
+        from ..feature.events import detect_events
+
+        capture.events = detect_events(motion, chosen)
+    return capture
+
+
+def capture_from_joints(world: np.ndarray, fps: float, name: str, *, source_info: dict[str, Any],
+                        layout=None, strategy: str = "", subject: str = "", detect: bool = True):
+    """A library Capture of joint positions that come from elsewhere (a scene's armature): the
+    same BVH route as a C3D trial (core.io.c3d_capture.joints_to_bvh), so the library treats both
+    alike.  `name` names the motion."""
+    from .c3d_capture import joints_to_bvh
+
+    text, fit = joints_to_bvh(np.asarray(world, float), fps, name)
+    clip = parse_bvh(text, name)
+    mapping = map_clip(clip)
+    motion, conversion = convert_motion(clip, mapping, "cm", "Y", None, "auto")
+    info = {**source_info, **fit}
+    conversion.warnings[:0] = list(info.get("warnings", []))
+    chosen = core_layout.validate(layout) if layout is not None else next(iter(core_layout.PRESETS.values()))
+    sidecar = {"strategy": strategy, "subject": subject}
+    capture = Capture(path=name, clip=clip, mapping=mapping, conversion=conversion, motion=motion,
+                      layout=chosen, layout_source="given" if layout is not None else "default",
+                      sidecar=sidecar, warnings=list(conversion.warnings), bvh_text=text, source_info=info)
+    motion.meta.update(layout=chosen.to_dict(), strategy=strategy, subject=subject, source=info)
     if detect:
         from ..feature.events import detect_events
 
