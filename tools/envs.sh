@@ -3,7 +3,8 @@
 #
 #   bash tools/envs.sh                 # all of them: core core-np2 bpy-4.2 bpy-4.5 bpy-5.0 bpy-5.1 bpy-5.2 bpy-5.3
 #   bash tools/envs.sh core bpy-4.5    # only these
-#   bash tools/envs.sh --python bpy-5.3   # print the interpreter that environment is made from (exit 1: none)
+#   bash tools/envs.sh --python bpy-5.3   # the interpreter that environment is made from (exit 1: none here)
+#   bash tools/envs.sh --python-version bpy-5.3   # the Python version it needs: 3.13
 #
 # Blender 4.2-5.0 are Python 3.11 builds, 5.1-5.3 Python 3.13 builds (their bpy wheels exist for that
 # Python only).  The interpreters: PYTHON311 (or PYTHON) / PYTHON313 if set, else python3.11 /
@@ -64,11 +65,13 @@ find_python() {
 
 python_version_of() { echo "${PYVER[$1]:-3.11}"; }
 
-if [ "${1:-}" = "--python" ]; then
-  [ -n "${REQS[${2:-}]:-}" ] || { echo "envs: unknown environment '${2:-}' (known: ${ALL[*]})" >&2; exit 2; }
-  find_python "$(python_version_of "$2")"
-  exit $?
-fi
+case "${1:-}" in
+  --python|--python-version)
+    [ -n "${REQS[${2:-}]:-}" ] || { echo "envs: unknown environment '${2:-}' (known: ${ALL[*]})" >&2; exit 2; }
+    if [ "$1" = --python-version ]; then python_version_of "$2"; exit 0; fi
+    find_python "$(python_version_of "$2")"
+    exit $? ;;
+esac
 
 names=("$@")
 [ ${#names[@]} -eq 0 ] && names=("${ALL[@]}")
