@@ -24,7 +24,9 @@ import importlib
 import os
 import sys
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
+
+from ._progress import blender_log_filter
 
 PROG = "python -m ingress_addon"
 """How the usage lines name the program (tools/blender_batch.py passes its own)."""
@@ -128,9 +130,11 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else 0
     try:
-        if getattr(module, "NEEDS_BLENDER", False):
-            require_blender(f"'{known}'")
-        return int(module.run(args) or 0)
+        # QUIET_BLENDER_LOG: Blender's log lines kept off stdout from the import of bpy on (demo)
+        with blender_log_filter() if getattr(module, "QUIET_BLENDER_LOG", False) else nullcontext():
+            if getattr(module, "NEEDS_BLENDER", False):
+                require_blender(f"'{known}'")
+            return int(module.run(args) or 0)
     except KeyboardInterrupt:
         print(error_line(known, "interrupted"), file=sys.stderr)
         return 130

@@ -35,6 +35,7 @@ from . import CliError, blender_session
 from ._progress import ProgressLine, quiet_stdout
 
 NEEDS_BLENDER = True
+QUIET_BLENDER_LOG = True  # stdout is the demo's own lines: Blender's log (5.x) filtered by its format
 _state: dict = {}
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
