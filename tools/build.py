@@ -54,14 +54,15 @@ class WheelSpec:
 
 SCIPY_PY311 = "scipy==1.13.1"
 """Last scipy with wheels for Python 3.11 that supports numpy 1.26 and 2.x alike (Blender 4.2-5.0)."""
-SCIPY_PY313 = "scipy==1.15.3"
-"""A scipy with cp313 wheels for Blender 5.1+ (Python 3.13, numpy 2.x)."""
+SCIPY_PY313 = "scipy==1.18.1"
+"""scipy for Blender 5.1+ (Python 3.13): it accepts numpy 2.0-2.7 (bpy 5.1.2-5.3.1 bring numpy 2.5.5, which
+scipy 1.15.3 warns about).  Its Linux wheel is manylinux_2_28, the glibc floor of Blender 5.x itself."""
 
 WHEELS: tuple[WheelSpec, ...] = (
     WheelSpec(SCIPY_PY311, "3.11", "manylinux_2_17_x86_64", "linux-x64"),
     WheelSpec(SCIPY_PY311, "3.11", "win_amd64", "windows-x64"),
     WheelSpec(SCIPY_PY311, "3.11", "macosx_12_0_arm64", "macos-arm64"),
-    WheelSpec(SCIPY_PY313, "3.13", "manylinux_2_17_x86_64", "linux-x64"),
+    WheelSpec(SCIPY_PY313, "3.13", "manylinux_2_28_x86_64", "linux-x64"),
     WheelSpec(SCIPY_PY313, "3.13", "win_amd64", "windows-x64"),
     WheelSpec(SCIPY_PY313, "3.13", "macosx_12_0_arm64", "macos-arm64"),
 )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 import traceback
 
@@ -94,6 +95,33 @@ def operators_callable(operators: list[str]) -> dict:
     return found
 
 
+BUNDLED_SCIPY_CHECK = """
+import sys, warnings
+sys.path.insert(0, sys.argv[1])
+warnings.simplefilter("error")  # e.g. "A NumPy version >=1.23.5 and <2.5.0 is required for this SciPy"
+import numpy as np
+import scipy
+from scipy import linalg, optimize
+from scipy.spatial.distance import cdist
+a = np.array([[4.0, 1.0], [1.0, 3.0]])
+assert np.allclose(a @ linalg.solve(a, [1.0, 2.0]), [1.0, 2.0])
+assert abs(optimize.minimize(lambda x: (x[0] - 2.0) ** 2, [0.0]).x[0] - 2.0) < 1e-4
+assert cdist([[0.0, 0.0]], [[3.0, 4.0]])[0, 0] == 5.0
+print(scipy.__version__, scipy.__file__, np.__version__)
+"""
+
+
+def bundled_scipy(site_packages: str) -> dict:
+    """Import the scipy Blender extracted from the zip (first on the path, warnings as errors) with this
+    Python's numpy and call the parts the add-on uses; in a subprocess, so this one keeps its imports."""
+    proc = subprocess.run([sys.executable, "-c", BUNDLED_SCIPY_CHECK, site_packages],
+                          capture_output=True, text=True, timeout=300)
+    if proc.returncode != 0:
+        return {"error": (proc.stdout + proc.stderr).strip()[-2000:]}
+    version, path, numpy_version = proc.stdout.split()[-3:]
+    return {"version": version, "path": path, "numpy": numpy_version, "site_packages": site_packages}
+
+
 def main() -> dict:
     import addon_utils  # importable only after bpy (which puts Blender's script modules on sys.path)
 
@@ -118,9 +146,11 @@ def main() -> dict:
     result["registered_classes"] = {cls.__name__: cls.is_registered for cls in classes}
 
     # The bundled wheels Blender extracted into the extensions' site-packages (under .local/).
-    result["site_packages_scipy"] = sorted(
-        name for _, dirs, _ in os.walk(os.environ["BLENDER_USER_RESOURCES"]) for name in dirs
-        if name.startswith("scipy-") and name.endswith(".dist-info"))
+    found = sorted((root, name) for root, dirs, _ in os.walk(os.environ["BLENDER_USER_RESOURCES"])
+                   for name in dirs if name.startswith("scipy-") and name.endswith(".dist-info"))
+    result["site_packages_scipy"] = [name for _, name in found]
+    if len(found) == 1:
+        result["bundled_scipy"] = bundled_scipy(found[0][0])
 
     cycles = []
     for _ in range(CYCLES):

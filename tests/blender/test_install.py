@@ -99,10 +99,25 @@ def test_panel_and_every_operator_registered(install):
     assert install["after_install"]["scene_ingress"]
 
 
-def test_bundled_scipy_wheel_for_this_python_is_installed(install):
-    # The zip holds the cp311 and cp313 wheels; Blender must pick the one for its Python (3.11 here).
-    assert install["python"] == [3, 11]
-    assert install["site_packages_scipy"] == ["scipy-1.13.1.dist-info"], install["site_packages_scipy"]
+def test_bundled_scipy_wheel_for_this_python_is_installed_and_works(install, extension_zip):
+    # The zip holds a cp311 (Blender 4.2-5.0) and a cp313 (5.1+) wheel: Blender must install the one
+    # for the Python it runs, whichever that is, and that scipy must work with this Blender's numpy.
+    assert install["python"] == list(sys.version_info[:2])  # the check ran on this test's Python
+    with zipfile.ZipFile(extension_zip) as zf:
+        manifest = tomllib.loads(zf.read("blender_manifest.toml").decode("utf-8"))
+    wheels = manifest["build"]["generated"]["wheels"]
+    tag = f"cp{sys.version_info.major}{sys.version_info.minor}"
+    matching = [Path(w).name.split("-") for w in wheels if Path(w).name.split("-")[2] == tag]
+    assert len(matching) == 1, (tag, wheels)
+    name, version = matching[0][:2]
+    assert install["site_packages_scipy"] == [f"{name}-{version}.dist-info"], install["site_packages_scipy"]
+    bundled = install["bundled_scipy"]
+    assert "error" not in bundled, bundled.get("error")
+    assert bundled["version"] == version
+    assert Path(bundled["path"]).is_relative_to(bundled["site_packages"])  # not the venv's scipy
+    import numpy
+
+    assert bundled["numpy"] == numpy.__version__
 
 
 def test_disable_enable_three_times_leaves_nothing(install):
