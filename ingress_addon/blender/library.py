@@ -56,6 +56,7 @@ from ..core.layout import Layout
 from ..core.skeleton import EVENT_LABELS, EVENTS, JOINTS, Motion
 from ..core.units import Offset
 from ..core.units import placement_matrix as core_placement
+from . import compat
 
 MARKER_PATTERN = re.compile(r"^\s*E([1-8])(?![0-9])")
 SKELETON_PROP = "ingress_skeleton"
@@ -252,25 +253,8 @@ def _enable_bvh_importer() -> None:
         addon_utils.enable("io_anim_bvh", default_set=True)
 
 
-def _assign_action(ob: bpy.types.Object, action: bpy.types.Action) -> None:
-    adt = ob.animation_data or ob.animation_data_create()
-    adt.action = action
-    if hasattr(adt, "action_slot") and len(getattr(action, "slots", ())) and adt.action_slot is None:
-        adt.action_slot = action.slots[0]
-
-
-def action_fcurves(action: bpy.types.Action) -> list:
-    """The action's F-curves on every Blender version (legacy list, or slotted channel bags)."""
-    layers = getattr(action, "layers", None)
-    if layers is not None and len(layers):
-        out = []
-        for layer in layers:
-            for strip in layer.strips:
-                for bag in getattr(strip, "channelbags", ()):
-                    out.extend(bag.fcurves)
-        return out
-    fcurves = getattr(action, "fcurves", None)
-    return list(fcurves) if fcurves is not None else []
+action_fcurves = compat.action_fcurves
+"""The action's F-curves on every Blender version (legacy list, or slotted channel bags)."""
 
 
 # Events <-> properties ------------------------------------------------------------------------------
@@ -498,7 +482,7 @@ def set_active_motion(scene: bpy.types.Scene, action: bpy.types.Action) -> None:
     for other in {a.ingress.armature for a in library_actions()} - {ob, None}:
         other.hide_viewport = other.hide_render = True
     ob.hide_viewport = ob.hide_render = False
-    _assign_action(ob, action)
+    compat.assign_action(ob, action)
     ob.matrix_world = Matrix(placement_matrix(action).tolist())
     fps = ing.fps
     if fps > 0:
@@ -773,8 +757,7 @@ def import_motions(
             if existing is not None and existing != ob:
                 if existing not in touched and existing in before["objects"]:
                     adt = existing.animation_data
-                    touched[existing] = (adt.action if adt else None,
-                                         getattr(adt, "action_slot", None) if adt else None,
+                    touched[existing] = (adt.action if adt else None, compat.action_slot(existing),
                                          existing.matrix_world.copy())
                 data = ob.data
                 bpy.data.objects.remove(ob, do_unlink=True)
@@ -795,15 +778,12 @@ def import_motions(
             if progress is not None:
                 progress(len(captures) + len(created), total)
         for ob, action in last_for_rig.items():
-            _assign_action(ob, action)
+            compat.assign_action(ob, action)
             ob.matrix_world = Matrix(placement_matrix(action).tolist())
     except Exception:
         _remove_new(before)
         for ob, (action, slot, matrix) in touched.items():
-            if ob.animation_data is not None:
-                ob.animation_data.action = action
-                if slot is not None and hasattr(ob.animation_data, "action_slot"):
-                    ob.animation_data.action_slot = slot
+            compat.restore_action(ob, action, slot)
             ob.matrix_world = matrix
         raise
     finally:

@@ -29,7 +29,7 @@ from ..core.body import body_volumes
 from ..core.clearance import canonical_positions
 from ..core.layout import Layout
 from ..core.skeleton import JOINTS
-from . import mockup_scene
+from . import compat, mockup_scene
 from .library import action_fcurves
 
 BODY_COLLECTION = "Ingress Review Body"
@@ -302,14 +302,9 @@ def set_engine(scene: bpy.types.Scene, engine: str, samples: int) -> None:
         shading.color_type = "MATERIAL"
         shading.show_shadows = False
         shading.show_cavity = False
-        shading.background_type = "WORLD" if hasattr(shading, "background_type") else shading.background_type
+        shading.background_type = "WORLD"
     elif engine == "EEVEE":
-        for ident in ("BLENDER_EEVEE_NEXT", "BLENDER_EEVEE"):  # 4.2-4.5 / 5.0
-            try:
-                r.engine = ident
-                break
-            except TypeError:
-                continue
+        r.engine = compat.EEVEE_ENGINE
         scene.eevee.taa_render_samples = samples
     else:
         r.engine = "CYCLES"
@@ -336,8 +331,7 @@ def set_stamp(scene: bpy.types.Scene) -> None:
 
 def _video_output(scene: bpy.types.Scene) -> None:
     settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):  # 5.0+
-        settings.media_type = "VIDEO"
+    compat.set_media_type(settings, "VIDEO")
     settings.file_format = "FFMPEG"
     ff = scene.render.ffmpeg
     ff.format = "MPEG4"
@@ -349,8 +343,7 @@ def _video_output(scene: bpy.types.Scene) -> None:
 
 def _image_output(scene: bpy.types.Scene) -> None:
     settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = "IMAGE"
+    compat.set_media_type(settings, "IMAGE")
     settings.file_format = "PNG"
     settings.color_mode = "RGB"
 
@@ -483,7 +476,7 @@ def encode_images(paths: Sequence[str], fps: float, out: str, progress: Progress
     scene = bpy.data.scenes.new("Ingress Encode")
     try:
         se = scene.sequence_editor_create()
-        strips = se.strips if hasattr(se, "strips") else se.sequences
+        strips = compat.sequencer_strips(se)
         strip = strips.new_image(name="frames", filepath=paths[0], channel=1, frame_start=1)
         for p in paths[1:]:
             strip.elements.append(os.path.basename(p))

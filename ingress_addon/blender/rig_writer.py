@@ -24,7 +24,7 @@ from ..core.manikin import Manikin, ManikinError
 from ..core.naming import MappingError, map_skeleton
 from ..core.pose_fit import segment_rotations
 from ..core.skeleton import JOINTS
-from . import library
+from . import compat, library
 
 END = " (end)"
 
@@ -202,25 +202,6 @@ def bone_channels(rig: RigTarget, positions: np.ndarray) -> dict[str, dict[str, 
     return out
 
 
-def _fcurve_collection(action, ob):
-    """Where new F-curves go: the legacy list (4.2/4.3) or the object's slot channel bag (4.4+)."""
-    if hasattr(action, "slots") and hasattr(action, "layers"):
-        slot = action.slots[0] if len(action.slots) else action.slots.new(id_type="OBJECT", name=ob.name)
-        layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
-        strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
-        return strip.channelbag(slot, ensure=True)
-    return action
-
-
-def _new_fcurve(coll, path: str, index: int, group: str):
-    for kw in ({"action_group": group}, {"group_name": group}, {}):  # 4.2 / 5.0 / 4.5 spellings
-        try:
-            return coll.fcurves.new(path, index=index, **kw)
-        except TypeError:
-            continue
-    raise RigError(f"cannot create the F-curve {path}[{index}] on this Blender version")
-
-
 def _set_keys(fc, co: np.ndarray) -> None:
     """Write the keys (co: (2 n,) float32 frame, value pairs) in place with foreach_set: only a change
     of length adds or clears points, and with linear interpolation (set once, on new points) the
@@ -251,7 +232,7 @@ def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=Non
         if ob.pose.bones[bone_name].rotation_mode == "AXIS_ANGLE":
             raise RigError(f"bone '{bone_name}' of '{ob.name}': axis-angle rotation is not supported; "
                            "use quaternion or Euler")
-    coll = _fcurve_collection(action, ob)
+    coll = compat.fcurve_collection(action, ob.name)  # the action (4.2/4.3) or its slot's channel bag
     existing = {(fc.data_path, fc.array_index): fc for fc in coll.fcurves}
     quat_bones = [b for b in channels if ob.pose.bones[b].rotation_mode == "QUATERNION"]
     quats = {}
@@ -273,7 +254,7 @@ def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=Non
         for prop, arr in values:
             path = f'pose.bones["{esc}"].{prop}'
             for i in range(arr.shape[1]):
-                curves.append(existing.get((path, i)) or _new_fcurve(coll, path, i, bone_name))
+                curves.append(existing.get((path, i)) or compat.new_fcurve(coll, path, i, bone_name))
                 columns.append(arr[:, i])
     # every curve's (frame, value) pairs in one float32 array; each row goes in one foreach_set
     co = np.empty((len(curves), 2 * n), dtype=np.float32)
@@ -281,7 +262,7 @@ def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=Non
     co[:, 1::2] = np.array(columns)
     for fc, row in zip(curves, co):
         _set_keys(fc, row)
-    library._assign_action(ob, action)
+    compat.assign_action(ob, action)
     return action
 
 
