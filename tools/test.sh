@@ -5,7 +5,7 @@
 #    bpy 5.1 / 5.2 / 5.3 on Python 3.13);
 # 2. ruff check;
 # 3. the pure tests (tests/core) in .venvs/core (numpy 1.26.4, no Blender);
-# 4. the pure tests again in .venvs/core-np2 (current numpy 2 and scipy, as Blender 5.1 ships);
+# 4. the pure tests again in .venvs/core-np2 (numpy 2 and a newer scipy, on Python 3.11);
 # 5. builds and validates the extension zips (tools/build.py);
 # 6. the Blender tests (tests/blender) under each bpy version.
 # Where no Python 3.13 is found (PYTHON313, python3.13 on the PATH, pyenv) the 5.1-5.3 stages say so in
