@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import bpy
+import gpu
 import pytest
 
 from ingress_addon.blender import compat
 
 pytestmark = pytest.mark.usefixtures("addon")
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _has(rna_type, prop: str) -> bool:
@@ -78,3 +85,20 @@ def test_fcurves_written_through_compat_are_found_grouped_and_played():
     assert ob.animation_data.action == other
     compat.restore_action(ob, action, slot)
     assert ob.animation_data.action == action and compat.action_slot(ob) == slot
+
+
+def test_map_overlay_shaders_draw_where_the_gpu_starts_headless_and_are_guarded_elsewhere():
+    if not hasattr(gpu, "init"):  # 4.2-5.1: no GPU in background mode, which ops_map guards against
+        assert bpy.app.background
+        with pytest.raises(SystemError):
+            gpu.shader.from_builtin("IMAGE")
+        return
+    proc = subprocess.run([sys.executable, str(REPO / "tests" / "blender" / "_gpu_overlay_check.py"),
+                           str(REPO / "ingress_addon" / "blender" / "ops_map.py")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["shaders"] == ["IMAGE", "POLYLINE_UNIFORM_COLOR"]
+    assert result["left_white"] == pytest.approx(1.0, abs=0.02)  # the map texture drawn on its quad
+    red, green = result["right_red"]  # the poly-line, in its colour
+    assert red > 0.9 and green < 0.1
