@@ -36,8 +36,8 @@ from ..core.body.volumes import body_volumes, sole_line
 from ..core.car.clearance import canonical_positions
 from ..core.car.layout import Layout
 from ..core.review import clip as review
+from . import compat, mockup_scene
 from . import manikin as manikin_scene
-from . import mockup_scene
 from .library import action_fcurves, marker_name
 
 BODY_COLLECTION = "Ingress Review Body"
@@ -302,7 +302,7 @@ def _key_soles(ob: bpy.types.Object, action: bpy.types.Action, p: np.ndarray, st
     """Key a volumes rig's free sole bones (manikin.SOLE_BONES) heel to ball, in the motion's action."""
     from . import rig_writer
 
-    bag = rig_writer._fcurve_collection(action, ob)
+    bag = compat.fcurve_collection(action, ob.name)
     frames = frame_start + np.arange(p.shape[0], dtype=np.float32)
     for s in "lr":
         bone = manikin_scene.SOLE_BONES[f"foot_{s}"]
@@ -314,7 +314,7 @@ def _key_soles(ob: bpy.types.Object, action: bpy.types.Action, p: np.ndarray, st
         for prop, values in (("location", heel), ("rotation_quaternion", _y_to(ball - heel)),
                              ("scale", np.stack([np.ones_like(scale), scale, np.ones_like(scale)], 1))):
             for i in range(values.shape[1]):
-                fc = rig_writer._new_fcurve(bag, f'pose.bones["{bone}"].{prop}', i, bone)
+                fc = compat.new_fcurve(bag, f'pose.bones["{bone}"].{prop}', i, bone)
                 co = np.empty(2 * len(frames), dtype=np.float32)
                 co[0::2], co[1::2] = frames, values[:, i]
                 rig_writer._set_keys(fc, co)
@@ -435,14 +435,9 @@ def set_engine(scene: bpy.types.Scene, engine: str, samples: int) -> None:
         shading.color_type = "MATERIAL"
         shading.show_shadows = False
         shading.show_cavity = False
-        shading.background_type = "WORLD" if hasattr(shading, "background_type") else shading.background_type
+        shading.background_type = "WORLD"
     elif engine == "EEVEE":
-        for ident in ("BLENDER_EEVEE_NEXT", "BLENDER_EEVEE"):  # 4.2-4.5 / 5.0
-            try:
-                r.engine = ident
-                break
-            except TypeError:
-                continue
+        r.engine = compat.EEVEE_ENGINE
         scene.eevee.taa_render_samples = samples
     else:
         r.engine = "CYCLES"
@@ -469,8 +464,7 @@ def set_stamp(scene: bpy.types.Scene) -> None:
 
 def _video_output(scene: bpy.types.Scene) -> None:
     settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):  # 5.0+
-        settings.media_type = "VIDEO"
+    compat.set_media_type(settings, "VIDEO")
     settings.file_format = "FFMPEG"
     ff = scene.render.ffmpeg
     ff.format = "MPEG4"
@@ -482,8 +476,7 @@ def _video_output(scene: bpy.types.Scene) -> None:
 
 def _image_output(scene: bpy.types.Scene) -> None:
     settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = "IMAGE"
+    compat.set_media_type(settings, "IMAGE")
     settings.file_format = "PNG"
     settings.color_mode = "RGB"
 
@@ -652,7 +645,7 @@ def encode_images(paths: Sequence[str], fps: float, out: str, progress: Progress
     scene = bpy.data.scenes.new("Ingress Encode")
     try:
         se = scene.sequence_editor_create()
-        strips = se.strips if hasattr(se, "strips") else se.sequences
+        strips = compat.sequencer_strips(se)
         strip = strips.new_image(name="frames", filepath=paths[0], channel=1, frame_start=1)
         for p in paths[1:]:
             strip.elements.append(os.path.basename(p))

@@ -4,7 +4,7 @@ Recognised sets (labels compared without a "Subject:" prefix, case, "_", "-" or 
 
 * Vicon Plug-in Gait full body (LASI/RASI, LPSI/RPSI or SACR, LTHI, LKNE, LTIB, LANK, LHEE,
   LTOE, C7, T10, CLAV, STRN, LSHO, LELB, LWRA/LWRB, LFHD/RFHD/LBHD/RBHD).  Its lower-body variant
-  is recognised and refused: the method needs the trunk and head (METHOD.md: the trunk
+  is recognised and refused: the method needs the trunk and head (docs/method.md §4: the trunk
   inclination and neck angle are pose features).
 * The CMU 41-marker set (the same names with LFWT/RFWT/LBWT/RBWT on the waist, LSHN on the shin).
 * An anatomical ISB-style set: ASIS/PSIS, femoral epicondyles, malleoli, 1st/5th metatarsal
