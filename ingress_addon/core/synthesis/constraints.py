@@ -68,6 +68,19 @@ BROAD_CHUNK = 8
 """Frames per chunk of the broad phase's first, coarse test."""
 RELEASE_DEPTH = 0.004
 """A foot hold is released (the last resort) only where the body is still this deep in the mock-up."""
+KEEP_CAP = 0.03
+"""Clearances beyond this (m) are not measured exactly by ``group_clearance`` (reported as KEEP_CAP):
+the margin synthesis keeps is the exemplars' own up to this, about what people keep at a door."""
+SUPPORTS = ("ground", "car_floor", "seat_cushion", "seat_back")
+"""Parts a person stands or sits on: contacts, not obstacles whose margin is kept."""
+KEEP_GROUPS: dict[str, tuple[str, ...]] = {
+    "head": ("head",),
+    "trunk": ("neck", "trunk_high", "shoulders"),
+    "foot_l": ("foot_l",),
+    "foot_r": ("foot_r",),
+}
+"""Body parts whose clearance to the obstacles synthesis keeps, each adapted its own way
+(core.synthesis.synthesizer.Synthesizer._keep_margins)."""
 
 _I = {j: i for i, j in enumerate(JOINTS)}
 SIDES = ("l", "r")
@@ -187,6 +200,14 @@ class Environment:
         # crown, the foot capsule reaches heel_back behind and ankle_height below the ankle
         foot_reach = float(np.hypot(RATIOS["heel_back"], RATIOS["ankle_height"])) * target.stature
         self.broad_r = self.radius + MARGIN + np.where(self.is_foot, foot_reach, 0.0)
+        self.obstacles = np.array([k for k, n in enumerate(self.box_names) if n not in SUPPORTS], int)
+        vols, groups = [], []
+        for g, members in enumerate(KEEP_GROUPS.values()):
+            for name in members:
+                vols.append(self.volume_names.index(name))
+                groups.append(g)
+        self.keep_volumes = np.array(vols, int)
+        self.keep_group = np.array(groups, int)
 
     def support(self, points: np.ndarray) -> np.ndarray:
         """Height of the highest box top under each point (..., 3) that is not more than
@@ -498,6 +519,65 @@ class Projector:
         dist = exact_segment_box_distance(a, b, env.lo[bx], env.hi[bx])
         np.maximum.at(out, f, np.maximum(env.radius[c] - dist, 0.0))
         return out
+
+    def _closest(self, p: np.ndarray, f: np.ndarray, c: np.ndarray, bx: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """(n,) signed clearance (m; negative inside) of volume c at frame f to box bx, and (n, 3)
+        the unit direction that increases it (out of the box through the nearest face when inside)."""
+        env = self.env
+        a, b = self._capsules(p, f, c)
+        seg = b - a
+        lo, hi = env.lo[bx], env.hi[bx]
+        x = a + closest_segment_param(a, seg, lo, hi)[:, None] * seg
+        d = x - np.clip(x, lo, hi)
+        dist = _norm(d)
+        gaps = np.concatenate([x - lo, hi - x], axis=1)
+        face = np.argmin(gaps, axis=1)
+        inside = dist <= 1e-9
+        depth = np.where(inside, -gaps[np.arange(face.size), face], dist)
+        normal = np.where(inside[:, None], _FACE_NORMALS[face], d / np.maximum(dist, 1e-12)[:, None])
+        return depth - env.radius[c], normal
+
+    def group_clearance(self, p: np.ndarray, cap: float = KEEP_CAP) -> tuple[np.ndarray, np.ndarray]:
+        """(F, groups) clearance of each KEEP_GROUPS body part to the nearest obstacle (not the
+        supports), capped at ``cap``, and (F, groups, 3) the direction that increases it (0 where
+        nothing is within ``cap``).  Only volume-box pairs whose bounding boxes come within ``cap``
+        are measured exactly."""
+        env = self.env
+        nf, ng = p.shape[0], len(KEEP_GROUPS)
+        out = np.full((nf, ng), cap)
+        normal = np.zeros((nf, ng, 3))
+        vols, obs = env.keep_volumes, env.obstacles
+        a, b = p[:, env.va[vols]], p[:, env.vb[vols]]
+        r = (env.broad_r[vols] + cap)[None, :, None]
+        lo, hi = np.minimum(a, b) - r, np.maximum(a, b) + r
+        near = np.all((lo[:, :, None] < env.hi[obs]) & (hi[:, :, None] > env.lo[obs]), axis=-1)
+        f, v, k = np.nonzero(near)
+        if not f.size:
+            return out, normal
+        c, bx = vols[v], obs[k]
+        clear, nrm = self._closest(p, f, c, bx)
+        key = f * ng + env.keep_group[v]
+        order = np.lexsort((clear, key))
+        first = order[np.concatenate([[True], np.diff(key[order]) != 0])]
+        first = first[clear[first] < cap]
+        out.reshape(-1)[key[first]] = clear[first]
+        normal.reshape(-1, 3)[key[first]] = nrm[first]
+        return out, normal
+
+    def deepest(self, p: np.ndarray) -> tuple[float, int, str, str]:
+        """(depth m >= 0, frame, volume, box) of the deepest penetration of any volume into any solid
+        part (ground included); depth 0 and frame -1 when nothing is in."""
+        f, c, bx = self.candidates(p)
+        if not f.size:
+            return 0.0, -1, "", ""
+        a, b = self._capsules(p, f, c)
+        env = self.env
+        depth = env.radius[c] - exact_segment_box_distance(a, b, env.lo[bx], env.hi[bx])
+        k = int(np.argmax(depth))
+        if depth[k] <= 0.0:
+            return 0.0, -1, "", ""
+        return float(depth[k]), int(f[k]), env.volume_names[c[k]], env.box_names[bx[k]]
 
     # ------------------------------------------------------------------ the projection
     def project(self, positions: np.ndarray, contacts: Contacts | None = None, collide: bool = True,

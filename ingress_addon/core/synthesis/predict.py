@@ -35,7 +35,7 @@ from ..body.manikin import Manikin
 from ..body.skeleton import EVENTS, JOINTS, LINKS, Motion
 from ..car.layout import LENGTH_FIELDS, Layout, validate
 from .constraints import Projector
-from .synthesizer import Exemplar, SynthesisError, Synthesizer
+from .synthesizer import Exemplar, SynthesisError, Synthesizer, mirror_layout
 
 DENSE_SAMPLES = 241
 """Each captured motion is resampled once onto this many points of its own normalised time."""
@@ -441,8 +441,9 @@ def relayout(synth: Synthesizer, layout: Layout) -> Synthesizer:
     if layout.forward != synth.layout.forward:
         raise PredictionError("relayout keeps the door side; prepare a new synthesiser for the other side")
     new = copy.copy(synth)
-    dz = layout.seat_height - synth.layout.seat_height
-    dxy = np.array(layout.seat_centre[:2]) - np.array(synth.layout.seat_centre[:2])
+    frame = mirror_layout(layout) if synth.mirrored else layout  # synthesis' (left-door) frame
+    dz = frame.seat_height - synth.frame_layout.seat_height
+    dxy = np.array(frame.seat_centre[:2]) - np.array(synth.frame_layout.seat_centre[:2])
     if dz != 0.0 or np.any(dxy != 0.0):
         if getattr(synth, "_seat_factors", None) is None:
             synth._seat_factors = seat_shift_weights(synth)
@@ -460,7 +461,8 @@ def relayout(synth: Synthesizer, layout: Layout) -> Synthesizer:
         new.event_velocity = synth.event_velocity + np.tile(dv, (1, 1, len(JOINTS)))
         new.seat_floor = synth.seat_floor + dz
     new.layout = layout
-    new.projector = Projector(synth.target, layout)
+    new.frame_layout = frame
+    new.projector = Projector(synth.frame_target, frame)
     return new
 
 

@@ -37,7 +37,7 @@ import json
 import math
 import os
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -48,7 +48,7 @@ from ..body.skeleton import EVENTS, JOINTS, Motion
 from ..car import layout as core_layout
 from ..car.layout import Layout
 from ..car.mockup import build_parts
-from .constraints import MARGIN, Contacts, Projector
+from .constraints import KEEP_CAP, KEEP_GROUPS, MARGIN, Contacts, Projector
 
 CONTACT_TOL = 0.003
 """A sole point (ball or ankle) within this of its standing height above the support is on it."""
@@ -65,6 +65,54 @@ _NPOS = len(JOINTS) * 3
 _FLAGS = ("toe_l", "flat_l", "toe_r", "flat_r", "seated", "lift_l", "lift_r")
 _MIRROR = [_I[j.replace("_l", "_R").replace("_r", "_l").replace("_R", "_r")] if j[-2:] in ("_l", "_r")
            else _I[j] for j in JOINTS]
+_FLAG_MIRROR = [2, 3, 0, 1, 4, 6, 5]
+"""Contact channels of the mirror image: the left foot's become the right foot's."""
+_KEEP = tuple(KEEP_GROUPS)
+_KEEP_MIRROR = [_KEEP.index(g.replace("_l", "_R").replace("_r", "_l").replace("_R", "_r")) for g in _KEEP]
+
+KEEP_TOL = 0.0005
+"""A blend closer to an obstacle than its exemplars were by less than this (m) is left alone (so a
+training motion at its own weight, in its own car, comes back unchanged)."""
+KEEP_SIGMA = 0.08
+"""Seconds: the posture adaptation and the projector's correction are spread over the frames around
+where they are needed with a Gaussian of this width (after a running maximum over 2 sigma, so the
+peak is kept): a person ducks over a few tenths of a second, not in one frame."""
+KEEP_PASSES = 2
+"""Adaptation passes (each measures the clearance the previous one reached after the lengths pass)."""
+NECK_DROP = 0.05
+"""Metres of head movement taken by neck and head flexion alone before the trunk joins in (Causse
+et al. 2012: under a lower roof people bend the neck first, then the trunk, then lower the pelvis)."""
+TRUNK_DROP = 0.20
+"""Metres of head movement taken by trunk flexion (about the pelvis) before the pelvis is lowered."""
+INFEASIBLE_DEPTH = 0.005
+"""A synthesised motion still this deep (m) in the mock-up after the projection is infeasible: the
+body cannot pass or sit in that layout (the checks' penetration bound, core.review.checks)."""
+ROOF_PARTS = ("roof", "roof_side", "roof_rail")
+
+
+def mirror_positions(p: np.ndarray) -> np.ndarray:
+    """(..., joints, 3) the mirror image in the door's plane of symmetry: x negated, left and right
+    joints swapped (a right-hand door's motion is the mirror of a left-hand door's)."""
+    out = np.array(p, dtype=float)[..., _MIRROR, :]
+    out[..., 0] *= -1.0
+    return out
+
+
+def mirror_layout(layout: Layout) -> Layout:
+    """The same car with the door on the other side (the mock-up is mirrored in x)."""
+    return replace(layout, door_side="left" if layout.door_side == "right" else "right")
+
+
+def mirror_manikin(target: Manikin) -> Manikin:
+    """The target's mirror image (its left and right links swapped)."""
+    return Manikin(mirror_positions(target.rest), target.stature, target.sex, target.percentile, target.name)
+
+
+def mirror_contacts(c: Contacts) -> Contacts:
+    toe, ank = c.toe[:, ::-1].copy(), c.ankle[:, ::-1].copy()
+    toe[..., 0] *= -1.0
+    ank[..., 0] *= -1.0
+    return Contacts(toe, ank, c.pelvis_z.copy())
 
 
 class SynthesisError(ValueError):
@@ -179,6 +227,10 @@ class SynthesisResult:
     variance: float | None = None
     """The map's predictive variance at the point (synthesize_at), None for given weights."""
     contacts: Contacts | None = None
+    feasible: bool = True
+    """False when the body cannot pass or sit in the layout: after the projection a volume is still
+    more than INFEASIBLE_DEPTH in the mock-up (``infeasible_reason`` says where)."""
+    infeasible_reason: str = ""
 
 
 # --------------------------------------------------------------------------------------------
@@ -189,6 +241,18 @@ class SynthesisResult:
 def _seat_box(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
     part = next(p for p in build_parts(layout) if p.name == "seat_cushion")
     return part.lower, part.upper
+
+
+def own_projector(ex: Exemplar) -> Projector:
+    """A projector of the exemplar's own person in its own car (its contacts and margins are read there)."""
+    return Projector(ex.manikin(), ex.layout)
+
+
+def own_margins(ex: Exemplar, projector: Projector | None = None) -> np.ndarray:
+    """(F, KEEP_GROUPS) the clearance each kept body part had to the obstacles of its own car (m,
+    capped at KEEP_CAP): the margin that person kept at each moment."""
+    proj = projector if projector is not None else own_projector(ex)
+    return proj.group_clearance(ex.positions)[0]
 
 
 def contact_flags(ex: Exemplar, projector: Projector | None = None) -> np.ndarray:
@@ -302,6 +366,57 @@ def _hold_runs(points: np.ndarray, held: np.ndarray) -> np.ndarray:
     return out
 
 
+def _joint_weights(weights: dict[str, float]) -> np.ndarray:
+    out = np.zeros(len(JOINTS))
+    for j, w in weights.items():
+        out[_I[j]] = w
+    return out
+
+
+_ARMS = ("shoulder", "elbow", "wrist")
+_W_NECK = _joint_weights({"head": 1.0, "head_top": 1.0})[None, :, None]
+_W_TRUNK = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 0.85, "chest": 0.6, "spine": 0.3,
+                           **{f"{a}_{s}": 0.7 for a in _ARMS for s in "lr"}})[None, :, None]
+_W_PELVIS = _joint_weights({j: 1.0 for j in JOINTS if j.split("_")[0] not in ("knee", "ankle", "toe")}
+                           )[None, :, None]
+_W_LEAN = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 1.0, "chest": 0.8, "spine": 0.4,
+                          **{f"{a}_{s}": 0.9 for a in _ARMS for s in "lr"}})
+_W_FOOT = {s: _joint_weights({f"toe_{s}": 1.0, f"ankle_{s}": 1.0, f"knee_{s}": 0.5}) for s in "lr"}
+"""How much of a kept part's move each joint takes (the rest of the posture is kept by the
+lengths pass, so a head moved more than the chest is a flexed neck, etc.)."""
+
+
+def _gauss_kernel(sigma: float) -> np.ndarray:
+    r = max(1, int(math.ceil(3.0 * sigma)))
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    return k / k.sum()
+
+
+def _smooth(v: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing along axis 0 (edges padded with their value); sigma in frames."""
+    if sigma < 0.5 or v.shape[0] < 2:
+        return v
+    k = _gauss_kernel(sigma)
+    r = k.size // 2
+    pad = np.concatenate([np.repeat(v[:1], r, axis=0), v, np.repeat(v[-1:], r, axis=0)])
+    win = np.lib.stride_tricks.sliding_window_view(pad, k.size, axis=0)
+    return win @ k
+
+
+def _envelope(v: np.ndarray, sigma: float) -> np.ndarray:
+    """v (F, ...) spread over its neighbouring frames without losing its peaks: the running maximum
+    of the positive parts and minimum of the negative ones over 2 sigma either side, then a
+    Gaussian of sigma.  Zero far from where v is non-zero."""
+    if sigma < 0.5 or v.shape[0] < 2:
+        return v
+    r = max(1, int(math.ceil(2.0 * sigma)))
+    pos, neg = np.maximum(v, 0.0), np.minimum(v, 0.0)
+    zeros = np.zeros((r,) + v.shape[1:])
+    hi = np.lib.stride_tricks.sliding_window_view(np.concatenate([zeros, pos, zeros]), 2 * r + 1, axis=0)
+    lo = np.lib.stride_tricks.sliding_window_view(np.concatenate([zeros, neg, zeros]), 2 * r + 1, axis=0)
+    return _smooth(hi.max(axis=-1) + lo.min(axis=-1), sigma)
+
+
 class Synthesizer:
     """Exemplars prepared for one target and layout; ``synthesize(weights)`` is the fast part."""
 
@@ -314,18 +429,28 @@ class Synthesizer:
         self.exemplars = list(exemplars)
         self.target = target
         self.layout = core_layout.validate(layout)
+        self.mirrored = self.layout.door_side == "right"
+        """A right-hand door is synthesised as the mirror image of the same car with a left-hand door
+        (request mirrored in, result mirrored out), so the two are exact mirror images."""
+        self.frame_layout = mirror_layout(self.layout) if self.mirrored else self.layout
+        self.frame_target = mirror_manikin(target) if self.mirrored else target
         self.fps = float(fps) if fps else float(np.median([e.fps for e in exemplars]))
-        self.projector = Projector(target, self.layout)
+        self.projector = Projector(self.frame_target, self.frame_layout)
+        """The projector of the (left-door) frame synthesis works in."""
         self.ramp = int(round(HOLD_RAMP * self.fps))
         self.collide = collide
         """False: lengths and contacts only (what a training motion must reproduce exactly)."""
         n = len(exemplars)
         fmax = max(e.frames for e in exemplars)
-        data = np.empty((n, fmax, _NPOS + len(_FLAGS)))
+        data = np.empty((n, fmax, _NPOS + len(_FLAGS) + len(_KEEP)))
         vel = np.empty((n, len(EVENTS), _NPOS))
         for i, ex in enumerate(exemplars):
-            pos = retarget(ex, target, self.layout, self.projector).reshape(ex.frames, _NPOS)
-            block = np.concatenate([pos, contact_flags(ex)], axis=1)
+            pos = retarget(ex, self.frame_target, self.frame_layout, self.projector).reshape(ex.frames, _NPOS)
+            own = own_projector(ex)
+            flags, margins = contact_flags(ex, own), own_margins(ex, own)
+            if ex.layout.forward != self.frame_layout.forward:  # mirrored in: left is right
+                flags, margins = flags[:, _FLAG_MIRROR], margins[:, _KEEP_MIRROR]
+            block = np.concatenate([pos, flags, margins], axis=1)
             data[i, :ex.frames] = block
             data[i, ex.frames:] = block[-1]
             ev = np.array([ex.events[k] for k in EVENTS])
@@ -341,7 +466,9 @@ class Synthesizer:
         self.times = self.event_frames / self.last[:, None]
         self.durations = np.array([(e.frames - 1) / e.fps for e in exemplars])
         self.ids = [e.motion_id for e in exemplars]
-        self.seat_floor = self.layout.seat_height + RATIOS["r_pelvis"] * target.stature + MARGIN
+        self.seat_floor = self.frame_layout.seat_height + RATIOS["r_pelvis"] * target.stature + MARGIN
+        self.sigma = KEEP_SIGMA * self.fps
+        """Frames: the width of the time smoothing of the adaptation and of the projector's correction."""
         """A held seated pelvis is never lower than its buttocks volume resting on the cushion."""
 
     # ------------------------------------------------------------------ order rule
@@ -406,20 +533,106 @@ class Synthesizer:
         blend = (np.einsum("pn,pnd->nd", w[:, None] * (1.0 - fr), self.data[rows, f0])
                  + np.einsum("pn,pnd->nd", w[:, None] * fr, self.data[rows, f0 + 1]))
         b = blend[:, :_NPOS].reshape(n, len(JOINTS), 3)
-        contacts = self._contacts(b, blend[:, _NPOS:])
+        nflag = _NPOS + len(_FLAGS)
+        contacts = self._contacts(b, blend[:, _NPOS:nflag])
+        margins = np.clip(blend[:, nflag:], 0.0, KEEP_CAP)  # the exemplars' margins, blended
 
-        # 4. keyframe poses
+        # 4. keyframe poses: kept clear by the posture adaptation of step 6 (a keyframe projected
+        #    onto the obstacle's surface here would pull its neighbours onto it too)
         keys, first = np.unique(knots.astype(int), return_index=True)
-        h = self.projector.project(b[keys], contacts.take(keys), self.collide)
+        h = self.projector.project(b[keys], contacts.take(keys), False)
         # 5. deform the blend between keyframes, cancelling the velocity jumps of the time warp
         jump = self._warp_jumps(part, w, order, knots, ex_knots)[first]
         p = b + self._displacement(keys, h - b[keys], jump, n)
-        # 6. project every frame
-        p, contacts = self.projector.project_contacts(p, contacts, self.collide)
+        # 6. adapt the posture where the blend comes closer to an obstacle than its exemplars did,
+        # 7. project every frame, spread the projector's correction over the neighbouring frames and
+        #    project again (the exact projection is the last guard)
+        if self.collide:
+            p = self._keep_margins(p, contacts, margins)
+            p, contacts = self._project_smoothly(p, contacts)
+        else:
+            p, contacts = self.projector.project_contacts(p, contacts, False)
+        feasible, reason = self._feasibility(p, contacts) if self.collide else (True, "")
+        if self.mirrored:
+            p, contacts = mirror_positions(p), mirror_contacts(contacts)
         ev = {EVENTS[k]: int(f) for k, f in zip(order, kf)}
         taking = [self.ids[i] for i in part]
-        motion = Motion(p, self.fps, JOINTS, name, meta={"events": dict(ev), "taking_part": taking})
-        return SynthesisResult(motion, ev, s2, taking, warnings, None, contacts)
+        motion = Motion(p, self.fps, JOINTS, name, meta={"events": dict(ev), "taking_part": taking,
+                                                         "feasible": feasible})
+        if not feasible:
+            warnings.append(f"infeasible: {reason}")
+        return SynthesisResult(motion, ev, s2, taking, warnings, None, contacts, feasible, reason)
+
+    # ------------------------------------------------------------------ adaptation
+    def _keep_margins(self, p: np.ndarray, contacts: Contacts, margins: np.ndarray) -> np.ndarray:
+        """Where a kept body part (constraints.KEEP_GROUPS) is closer to an obstacle than the
+        exemplars were at that moment, change the posture the way people do, smoothly in time:
+
+        * head: neck and head flexion first (up to NECK_DROP of head movement), then the trunk
+          flexes about the pelvis (up to TRUNK_DROP), then the pelvis is lowered (knees bend;
+          while seated the trunk takes it all);
+        * upper trunk (neck, chest, shoulders; at a pillar or under the rail): the trunk leans or
+          turns about the pelvis;
+        * a free foot: lifted (ankle and ball, the knee half) away from the sill.
+
+        Each moves along the direction away from the nearest obstacle by the missing margin; the
+        lengths pass of the projection turns the moves into rotations about the joints kept."""
+        seated = _smooth(np.isfinite(contacts.pelvis_z).astype(float), self.sigma)
+        held = _smooth(contacts.held().astype(float), self.sigma)
+        for _ in range(KEEP_PASSES):
+            q = self.projector.lengths_pass(p.copy(), contacts)
+            clear, normal = self.projector.group_clearance(q)
+            missing = margins - clear
+            missing[missing < KEEP_TOL] = 0.0
+            if not missing.any():
+                break
+            move = _envelope(missing[..., None] * normal, self.sigma)  # (F, groups, 3)
+            p = p + self._posture(move, seated, held)
+        return p
+
+    def _posture(self, move: np.ndarray, seated: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """(F, joints, 3) joint moves that carry each kept part by ``move`` (F, groups, 3)."""
+        out = np.zeros((move.shape[0], len(JOINTS), 3))
+        head = move[:, _KEEP.index("head")]
+        amount = np.linalg.norm(head, axis=1)
+        unit = head / np.maximum(amount, 1e-12)[:, None]
+        neck = np.minimum(amount, NECK_DROP)
+        trunk = np.minimum(amount - neck, TRUNK_DROP)
+        rest = amount - neck - trunk
+        trunk = trunk + seated * rest  # a seated pelvis stays on the cushion
+        pelvis = (1.0 - seated) * rest
+        out += (neck[:, None, None] * _W_NECK + trunk[:, None, None] * _W_TRUNK
+                + pelvis[:, None, None] * _W_PELVIS) * unit[:, None, :]
+        out += _W_LEAN[None, :, None] * move[:, _KEEP.index("trunk")][:, None, :]
+        for k, s in enumerate(("l", "r")):
+            out += ((1.0 - held[:, k])[:, None, None] * _W_FOOT[s][None, :, None]
+                    * move[:, _KEEP.index(f"foot_{s}")][:, None, :])
+        return out
+
+    def _project_smoothly(self, p: np.ndarray, contacts: Contacts) -> tuple[np.ndarray, Contacts]:
+        """The exact projection, with its correction (what the collision passes add to the lengths
+        and contacts) first spread over the neighbouring frames: a volume pushed out in one frame
+        would otherwise make a joint jump there."""
+        plain = self.projector.project(p, contacts, False)
+        full, held = self.projector.project_contacts(p, contacts, True)
+        fix = full - plain
+        if np.abs(fix).max() < KEEP_TOL:
+            return full, held
+        return self.projector.project_contacts(p + _envelope(fix, self.sigma), contacts, True)
+
+    def _feasibility(self, p: np.ndarray, contacts: Contacts) -> tuple[bool, str]:
+        """(feasible, reason): whether the projected motion is still in the mock-up somewhere."""
+        depth, f, volume, part = self.projector.deepest(p)
+        if depth <= INFEASIBLE_DEPTH:
+            return True, ""
+        mm = f"{volume} {1000 * depth:.0f} mm into the {part}"
+        when = f"at {100 * f / max(p.shape[0] - 1, 1):.0f} % of the motion"
+        seated = bool(np.isfinite(contacts.pelvis_z[f]))
+        if part in ROOF_PARTS and volume in ("head", "neck", "trunk_high", "shoulders") and seated:
+            return False, f"the head cannot fit under the roof with the pelvis on the seat ({mm}, {when})"
+        if part == "sill" and (volume.startswith("foot") or volume.startswith("shank")):
+            return False, f"a foot cannot clear the sill ({mm}, {when})"
+        return False, f"the body cannot pass the door ({mm}, {when})"
 
     def _warp_jumps(self, part: np.ndarray, w: np.ndarray, order: np.ndarray, knots: np.ndarray,
                     ex_knots: np.ndarray) -> np.ndarray:
@@ -435,7 +648,7 @@ class Synthesizer:
     def _contacts(self, b: np.ndarray, flags: np.ndarray) -> Contacts:
         n = b.shape[0]
         c = Contacts.free(n)
-        env, tg = self.projector.env, self.target
+        env, tg = self.projector.env, self.frame_target
         for k, s in enumerate(("l", "r")):
             held = flags[:, 2 * k] > 0.5
             if not held.any():
