@@ -88,6 +88,9 @@ INFEASIBLE_DEPTH = 0.005
 """A synthesised motion still this deep (m) in the mock-up after the projection is infeasible: the
 body cannot pass or sit in that layout (the checks' penetration bound, core.review.checks)."""
 ROOF_PARTS = ("roof", "roof_side", "roof_rail")
+ESTIMATE_PASSES = 4
+"""Collision passes of the first projection, whose correction is only spread in time (the exact
+projection that follows has the full budget)."""
 
 
 def mirror_positions(p: np.ndarray) -> np.ndarray:
@@ -386,6 +389,20 @@ _W_FOOT = {s: _joint_weights({f"toe_{s}": 1.0, f"ankle_{s}": 1.0, f"knee_{s}": 0
 lengths pass, so a head moved more than the chest is a flexed neck, etc.)."""
 
 
+_LEG = {s: [_I[f"{j}_{s}"] for j in ("knee", "ankle", "toe")] for s in "lr"}
+
+
+def _distance_to(mask: np.ndarray) -> np.ndarray:
+    """(F,) frames from each frame to the nearest frame where mask is set (mask must be set somewhere)."""
+    idx = np.flatnonzero(mask)
+    frames = np.arange(mask.size)
+    k = np.clip(np.searchsorted(idx, frames), 1, idx.size - 1) if idx.size > 1 else np.zeros(mask.size, int)
+    near = np.abs(frames - idx[k])
+    if idx.size > 1:
+        near = np.minimum(near, np.abs(frames - idx[k - 1]))
+    return near.astype(float)
+
+
 def _gauss_kernel(sigma: float) -> np.ndarray:
     r = max(1, int(math.ceil(3.0 * sigma)))
     k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
@@ -409,6 +426,13 @@ def _envelope(v: np.ndarray, sigma: float) -> np.ndarray:
     Gaussian of sigma.  Zero far from where v is non-zero."""
     if sigma < 0.5 or v.shape[0] < 2:
         return v
+    flat = v.reshape(v.shape[0], -1)
+    cols = np.flatnonzero(np.any(flat != 0.0, axis=0))
+    if cols.size < flat.shape[1]:  # only the channels that move
+        out = np.zeros_like(flat)
+        if cols.size:
+            out[:, cols] = _envelope(flat[:, cols], sigma)
+        return out.reshape(v.shape)
     r = max(1, int(math.ceil(2.0 * sigma)))
     pos, neg = np.maximum(v, 0.0), np.minimum(v, 0.0)
     zeros = np.zeros((r,) + v.shape[1:])
@@ -614,11 +638,25 @@ class Synthesizer:
         and contacts) first spread over the neighbouring frames: a volume pushed out in one frame
         would otherwise make a joint jump there."""
         plain = self.projector.project(p, contacts, False)
-        full, held = self.projector.project_contacts(p, contacts, True)
+        full, held = self.projector.project_contacts(p, contacts, True, ESTIMATE_PASSES)
         fix = full - plain
         if np.abs(fix).max() < KEEP_TOL:
             return full, held
-        return self.projector.project_contacts(p + _envelope(fix, self.sigma), contacts, True)
+        spread = _envelope(fix, self.sigma)
+        # a held foot is where its contact puts it: its leg's share fades in after a hold ends (and
+        # out before one starts) instead of being cut there, which would make the foot jump
+        held_now = contacts.held()
+        reach = max(2.0 * self.sigma, 1.0)
+        for k, s in enumerate(("l", "r")):
+            if held_now[:, k].any():
+                ramp = np.clip(_distance_to(held_now[:, k]) / reach, 0.0, 1.0)
+                spread[:, _LEG[s]] *= (ramp * ramp * (3.0 - 2.0 * ramp))[:, None, None]
+        rows = np.flatnonzero(np.abs(spread).max(axis=(1, 2)) > 1e-9)  # elsewhere nothing changes
+        again, held_again = self.projector.project_contacts((p + spread)[rows], contacts.take(rows), True)
+        full[rows] = again
+        for name in ("toe", "ankle", "pelvis_z"):
+            getattr(held, name)[rows] = getattr(held_again, name)
+        return full, held
 
     def _feasibility(self, p: np.ndarray, contacts: Contacts) -> tuple[bool, str]:
         """(feasible, reason): whether the projected motion is still in the mock-up somewhere."""
