@@ -3,27 +3,34 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from ingress_addon.core.body.angles import joint_angles
 from ingress_addon.core.body.anthropometry import segment_lengths
 from ingress_addon.core.body.manikin import Manikin, ManikinError, stature_for
-from ingress_addon.core.body.skeleton import EVENTS, JOINTS, LINKS
+from ingress_addon.core.body.skeleton import EVENTS, JOINTS, LINKS, Motion
+from ingress_addon.core.body.volumes import body_volumes, exact_segment_box_distance, part_boxes
+from ingress_addon.core.car.clearance import clearance_table
 from ingress_addon.core.car.layout import PRESETS
 from ingress_addon.core.io.bvh_export import write_bvh
 from ingress_addon.core.io.capture import load_capture
 from ingress_addon.core.review import checks
-from ingress_addon.core.synthesis.constraints import Contacts, Projector
+from ingress_addon.core.synthesis.constraints import KEEP_CAP, Contacts, Projector
 from ingress_addon.core.synthesis.synthesizer import (
     CONTACT_TOL,
     Exemplar,
     SynthesisError,
+    SynthesisModel,
     Synthesizer,
     exemplar_from_motion,
     load_model,
+    mirror_positions,
     model_from_dict,
+    synthesize_at,
     synthesize_weighted,
 )
 
@@ -273,3 +280,118 @@ def test_no_volume_in_the_mockup_on_any_frame(synth, seed):
             if run.size > 1:
                 xy = p[run, I[f"toe_{s}"], :2]
                 assert np.linalg.norm(xy - xy[0], axis=1).max() <= checks.SLIDE_MAX
+
+
+# --------------------------------------------------------------------------------------------
+# issue 25: margins kept, no pops, infeasible said, right-hand doors mirror-exact
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def model(exemplars):
+    from ingress_addon.core.map.motion_map import build_training_set, entry_from_motion, train_map
+
+    entries = [entry_from_motion(e.motion_id, Motion(e.positions, e.fps, JOINTS, e.motion_id), e.events,
+                                 label=e.label, layout=e.layout.name) for e in exemplars]
+    return SynthesisModel(train_map(build_training_set(entries), seed=0), exemplars)
+
+
+def _rates(p: np.ndarray, fps: float) -> tuple[float, dict[str, float]]:
+    """(largest joint acceleration m/s^2, {joint angle: largest angular rate deg/s}); rates of the
+    angles' magnitudes (a signed angle such as the trunk's lean flips sign when it passes the side)."""
+    acc = float(np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1).max()) * fps * fps
+    ang = joint_angles(p)
+    return acc, {k: float(np.nanmax(np.abs(np.diff(np.abs(v))))) * fps for k, v in ang.items()}
+
+
+def _map_points(model, count: int, seed: int) -> np.ndarray:
+    lat = model.map.latent
+    lo, hi = lat.min(axis=0), lat.max(axis=0)
+    return lo + np.random.default_rng(seed).random((count, 2)) * (hi - lo)
+
+
+def test_no_pops_over_random_map_points_and_every_preset(model, exemplars):
+    """Every joint's acceleration and every joint angle's rate of a synthesised motion stay within
+    the training motions' own largest ones (a pop - a joint pushed onto an obstacle in one frame -
+    exceeds them), for random map points and the group centres in every preset car."""
+    own = [_rates(e.positions, e.fps) for e in exemplars]
+    acc_max = max(a for a, _ in own)
+    rate_max = {k: max(r[k] for _, r in own) for k in own[0][1]}
+    points = list(_map_points(model, 3, 7)) + list(model.map.group_centres().values())
+    target = Manikin.from_stature(1.75)
+    for name, layout in PRESETS.items():
+        for pt in points:
+            res = synthesize_at(model, pt, target, layout)
+            acc, rates = _rates(res.motion.positions, res.motion.fps)
+            assert acc <= acc_max, (name, pt)
+            for k, v in rates.items():
+                assert v <= rate_max[k], (name, pt, k, v, rate_max[k])
+
+
+def _head_clearance(p: np.ndarray, stature: float, layout) -> np.ndarray:
+    """(F,) head sphere clearance to the roof rail, cant rail and roof (m)."""
+    table = clearance_table(p, stature, layout)
+    cols = [table.parts.index(x) for x in ("roof_rail", "roof_side", "roof") if x in table.parts]
+    caps = body_volumes(p, stature)
+    head = next(c for c in caps if c.name == "head")
+    boxes = part_boxes(layout)
+    return np.min([exact_segment_box_distance(head.a, head.b, np.broadcast_to(boxes[table.parts[k]][0],
+                                                                              head.a.shape),
+                                              np.broadcast_to(boxes[table.parts[k]][1], head.a.shape))
+                   for k in cols], axis=0) - head.radius
+
+
+def test_a_lower_roof_keeps_the_exemplars_head_margin(model):
+    """Head-first into the sports car (roof rail 100 mm lower than car 1's): the head keeps at least
+    the margin the exemplars kept (up to KEEP_CAP) less 10 mm on every frame, where the projector
+    alone left it on the rail's surface (0 mm); the neck bends more than in car 1."""
+    centre = model.map.group_centres()["A_head_first"]
+    target = Manikin.from_stature(1.75)
+    low, high = PRESETS["car3_sports"], PRESETS["car1_small_wagon"]
+    res = synthesize_at(model, centre, target, low)
+    assert res.feasible
+    head = _head_clearance(res.motion.positions, target.stature, low)
+    own = []
+    for mid, w in zip(model.map.ids, res.weights):
+        if w > 0:
+            ex = next(e for e in model.exemplars if e.motion_id == mid)
+            own.append(_head_clearance(ex.positions, ex.stature, ex.layout).min())
+    kept = min(min(own), KEEP_CAP)
+    assert head.min() >= kept - 0.010, (head.min(), kept)
+    neck_low = np.nanmax(joint_angles(res.motion.positions)["neck_flexion"])
+    neck_high = np.nanmax(joint_angles(synthesize_at(model, centre, target, high).motion.positions)
+                          ["neck_flexion"])
+    assert neck_low > neck_high
+
+
+def test_an_impossible_layout_is_said_to_be_infeasible(synth, exemplars):
+    """A roof 0.63 m over the cushion for a 1.95 m man: the head cannot fit with the pelvis on the seat;
+    the result says so (flag, reason, warning) instead of giving a clearance; car 1 is feasible."""
+    low = replace(PRESETS["car1_small_wagon"], name="too low", d=0.75, headliner=0.0)
+    w = _weights(len(exemplars), 1)
+    res = synthesize_weighted(exemplars, w, Manikin.from_stature(1.95), low)
+    assert not res.feasible and res.motion.meta["feasible"] is False
+    assert "head cannot fit under the roof with the pelvis on the seat" in res.infeasible_reason
+    assert any(x.startswith("infeasible:") for x in res.warnings)
+    ok = synth.synthesize(w)
+    assert ok.feasible and ok.infeasible_reason == ""
+
+
+@pytest.mark.parametrize("stature", [1.55, 1.86])
+def test_right_hand_door_is_the_exact_mirror_of_the_left(model, stature):
+    """Synthesis for a right-door car gives the mirror image (x negated, left and right joints swapped)
+    of the same request for that car with the door on the left, within 1 mm on every joint and frame,
+    for random map points of both strategies' regions; the contacts are mirrored too."""
+    target = Manikin.from_stature(stature)
+    for name in ("car1_small_wagon", "car3_sports"):
+        left = PRESETS[name]
+        right = replace(left, door_side="right")
+        points = list(_map_points(model, 2, int(stature * 100))) + list(model.map.group_centres().values())
+        for pt in points:
+            a = synthesize_at(model, pt, target, left)
+            b = synthesize_at(model, pt, target, right)
+            assert a.event_frames == b.event_frames
+            mirrored = mirror_positions(b.motion.positions)
+            assert np.linalg.norm(mirrored - a.motion.positions, axis=-1).max() < 1e-3, (name, pt)
+            assert np.array_equal(a.contacts.held(), b.contacts.held()[:, ::-1])
+            assert a.feasible == b.feasible

@@ -57,12 +57,16 @@ class HeatGrid:
         self.pv = np.asarray(p_values, float)
         self.qv = np.asarray(q_values, float)
         self.field = np.full((self.qv.size, self.pv.size), np.inf)
+        self.infeasible = np.zeros((self.qv.size, self.pv.size), bool)
+        """Cells where some design cannot be done at all (drawn crossed: its value is no margin)."""
 
-    def add(self, p: float, q: float, value: float) -> None:
+    def add(self, p: float, q: float, value: float, feasible: bool = True) -> None:
         i = int(np.argmin(np.abs(self.pv - p)))
         j = int(np.argmin(np.abs(self.qv - q)))
         if value < self.field[j, i]:
             self.field[j, i] = value
+        if not feasible:
+            self.infeasible[j, i] = True
 
     def render(self, margin: float | None = None, cell: int = 0) -> np.ndarray:
         """(H, W, 4) float image, row 0 at the bottom (map_raster's convention)."""
@@ -99,6 +103,7 @@ class HeatGrid:
             edge[1:, :] |= s[1:, :] != s[:-1, :]
             area = img[pad_b : pad_b + plot_h, pad_l : pad_l + plot_w, :3]
             area[edge] = 0.0
+        self._cross_infeasible(img[pad_b : pad_b + plot_h, pad_l : pad_l + plot_w, :3])
         black = (0.0, 0.0, 0.0)
         # frame
         img[pad_b - 1, pad_l - 1 : pad_l + plot_w + 1, :3] = black
@@ -121,6 +126,8 @@ class HeatGrid:
         title = f"{LABELS.get(self.metric, self.metric)} ({unit})"
         if margin is not None:
             title += f", LINE AT {margin * factor:g} {unit}"
+        if self.infeasible.any():
+            title += ", X INFEASIBLE"
         map_raster.draw_text(img, pad_l, h - 6, title, black, 2)
         # colour bar
         bx = pad_l + plot_w + 10
@@ -129,6 +136,21 @@ class HeatGrid:
         map_raster.draw_text(img, bx + bar + 3, pad_b + 4, f"{vmin * factor:.0f}", black)
         map_raster.draw_text(img, bx + bar + 3, pad_b + plot_h, f"{vmax * factor:.0f}", black)
         return img
+
+    def _cross_infeasible(self, area: np.ndarray) -> None:
+        """A black X over each infeasible cell (centred on its grid point, as the bilinear field is)."""
+        ny, nx = self.infeasible.shape
+        h, w = area.shape[:2]
+        half_x = max(2, int(0.35 * w / max(nx - 1, 1)) if nx > 1 else w // 3)
+        half_y = max(2, int(0.35 * h / max(ny - 1, 1)) if ny > 1 else h // 3)
+        half = min(half_x, half_y)
+        for j, i in zip(*np.nonzero(self.infeasible)):
+            cx = int(round(i * (w - 1) / max(nx - 1, 1))) if nx > 1 else w // 2
+            cy = int(round(j * (h - 1) / max(ny - 1, 1))) if ny > 1 else h // 2
+            for d in range(-half, half + 1):
+                for x, y in ((cx + d, cy + d), (cx + d, cy - d)):
+                    if 0 <= x < w and 0 <= y < h:
+                        area[max(y - 1, 0) : y + 1, max(x - 1, 0) : x + 1] = 0.0
 
     def write_png(self, path: str, margin: float | None = None) -> None:
         map_raster.write_png(path, self.render(margin))

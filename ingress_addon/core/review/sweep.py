@@ -63,6 +63,8 @@ RESULT_COLUMNS = (
     "duration_s",
     "uncertainty_m",
     "outside",
+    "feasible",
+    "infeasible_reason",
 )
 COLUMNS = DESIGN_COLUMNS + RESULT_COLUMNS
 HEATMAP_METRICS = (
@@ -279,6 +281,9 @@ def summarise(pred: Prediction) -> dict[str, Any]:
         "duration_s": pred.duration_s,
         "uncertainty_m": pred.uncertainty_m if pred.uncertainty_m is not None else float("nan"),
         "outside": pred.summary_outside(),
+        # 1 / 0: whether the body can pass and sit at all; when 0 the clearances above are penetrations
+        "feasible": int(pred.feasible),
+        "infeasible_reason": pred.infeasible_reason,
     }
 
 
@@ -531,7 +536,8 @@ def merge(
                         if grids:
                             values = dict(zip(COLUMNS, rec))
                             for g in grids:
-                                g.add(float(values[g.p]), float(values[g.q]), float(values[g.metric]))
+                                g.add(float(values[g.p]), float(values[g.q]), float(values[g.metric]),
+                                      values["feasible"] != "0")
         if rows != spec.count:
             raise SweepError(f"{out_dir}: the chunks hold {rows} designs, the sweep has {spec.count}")
         os.replace(tmp, out)
@@ -594,7 +600,8 @@ def review(spec: SweepSpec, predictor: Predictor, out_dir: str, index: int,
             "strategy": design.strategy, "subject": {"id": pred.target.name, "stature": pred.stature},
             "fps": pred.fps, "frames": pred.frames, "events": dict(pred.event_frames),
             "design": index, "uncertainty_m": pred.uncertainty_m, "outside": pred.summary_outside(),
-            "warnings": list(pred.warnings)}
+            "warnings": list(pred.warnings), "feasible": pred.feasible,
+            "infeasible_reason": pred.infeasible_reason}
     write_bvh(paths["bvh"], pred.positions, pred.fps, pred.target, side)
     motion = ReviewMotion(positions=pred.positions, joints=tuple(JOINTS), fps=pred.fps, stature=pred.stature,
                           layout=design.layout, events=dict(pred.event_frames), what=what,
@@ -602,6 +609,9 @@ def review(spec: SweepSpec, predictor: Predictor, out_dir: str, index: int,
     unc = 1000 * (pred.uncertainty_m or 0.0)
     where = f"; outside the captured range: {pred.summary_outside()}" if pred.extrapolating else ""
     notes = [f"Predicted for a layout nobody captured (uncertainty {unc:.0f} mm{where})."]
+    if not pred.feasible:
+        notes.insert(0, f"INFEASIBLE: {pred.infeasible_reason}; the clearances below are penetrations, "
+                        "not margins.")
     if not os.path.exists(paths["clip"]):
         notes.append("The review clip is made by: python -m ingress_addon "
                      + " ".join(render_args(out_dir, index)) + " (needs Blender).")

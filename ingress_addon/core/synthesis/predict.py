@@ -348,6 +348,9 @@ class Prediction:
     """Expected joint-position error of the prediction from the GP posterior (m): sqrt(3 x (posterior
     variance + cell noise)) per joint; grows with the distance from the captured layouts."""
     warnings: list[str] = field(default_factory=list)
+    feasible: bool = True
+    """False when the body cannot pass or sit in the layout (synthesis' SynthesisResult.feasible)."""
+    infeasible_reason: str = ""
 
     @property
     def positions(self) -> np.ndarray:
@@ -679,7 +682,8 @@ class Predictor:
             motion=result.motion, event_frames=dict(result.event_frames), stature=stature, target=body,
             layout=layout, weights={lib.ids[rows[i]]: float(result.weights[i]) for i in used},
             cell_weights={cells[c]: float(cw[c]) for c in range(len(cells))},
-            outside=outside, uncertainty_m=unc, warnings=list(result.warnings))
+            outside=outside, uncertainty_m=unc, warnings=list(result.warnings), feasible=result.feasible,
+            infeasible_reason=result.infeasible_reason)
         if out.extrapolating:
             out.warnings.append(f"outside the captured range: {out.summary_outside()}")
         return out

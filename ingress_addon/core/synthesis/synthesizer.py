@@ -73,13 +73,16 @@ _KEEP_MIRROR = [_KEEP.index(g.replace("_l", "_R").replace("_r", "_l").replace("_
 KEEP_TOL = 0.0005
 """A blend closer to an obstacle than its exemplars were by less than this (m) is left alone (so a
 training motion at its own weight, in its own car, comes back unchanged)."""
-KEEP_SIGMA = 0.08
+KEEP_SIGMA = 0.1
 """Seconds: the posture adaptation and the projector's correction are spread over the frames around
 where they are needed with a Gaussian of this width (after a running maximum over 2 sigma, so the
 peak is kept): a person ducks over a few tenths of a second, not in one frame."""
+KEEP_SPEED = 0.15
+"""m/s: the adaptation (and the spread correction) grows and fades at most this fast, so a large
+missing margin starts to be made up earlier (a person sees the rail coming and ducks in time)."""
 KEEP_PASSES = 2
 """Adaptation passes (each measures the clearance the previous one reached after the lengths pass)."""
-NECK_DROP = 0.05
+NECK_DROP = 0.03
 """Metres of head movement taken by neck and head flexion alone before the trunk joins in (Causse
 et al. 2012: under a lower roof people bend the neck first, then the trunk, then lower the pelvis)."""
 TRUNK_DROP = 0.20
@@ -382,8 +385,8 @@ _W_TRUNK = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 0.85, "chest": 
                            **{f"{a}_{s}": 0.7 for a in _ARMS for s in "lr"}})[None, :, None]
 _W_PELVIS = _joint_weights({j: 1.0 for j in JOINTS if j.split("_")[0] not in ("knee", "ankle", "toe")}
                            )[None, :, None]
-_W_LEAN = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 1.0, "chest": 0.8, "spine": 0.4,
-                          **{f"{a}_{s}": 0.9 for a in _ARMS for s in "lr"}})
+_W_LEAN = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 1.0, "chest": 1.0, "spine": 0.5,
+                          **{f"{a}_{s}": 1.0 for a in _ARMS for s in "lr"}})
 _W_FOOT = {s: _joint_weights({f"toe_{s}": 1.0, f"ankle_{s}": 1.0, f"knee_{s}": 0.5}) for s in "lr"}
 """How much of a kept part's move each joint takes (the rest of the posture is kept by the
 lengths pass, so a head moved more than the chest is a flexed neck, etc.)."""
@@ -420,10 +423,18 @@ def _smooth(v: np.ndarray, sigma: float) -> np.ndarray:
     return win @ k
 
 
-def _envelope(v: np.ndarray, sigma: float) -> np.ndarray:
+def _cone(v: np.ndarray, step: float) -> np.ndarray:
+    """The smallest function >= v (F, n), v >= 0, that changes by at most ``step`` per frame."""
+    k = step * np.arange(v.shape[0], dtype=float)[:, None]
+    fwd = np.maximum.accumulate(v + k, axis=0) - k
+    back = (np.maximum.accumulate((v + k[::-1])[::-1], axis=0))[::-1] - k[::-1]
+    return np.maximum(fwd, back)
+
+
+def _envelope(v: np.ndarray, sigma: float, step: float = np.inf) -> np.ndarray:
     """v (F, ...) spread over its neighbouring frames without losing its peaks: the running maximum
-    of the positive parts and minimum of the negative ones over 2 sigma either side, then a
-    Gaussian of sigma.  Zero far from where v is non-zero."""
+    of the positive parts and minimum of the negative ones over 2 sigma either side, rising and
+    falling by at most ``step`` a frame, then a Gaussian of sigma.  Zero far from where v is non-zero."""
     if sigma < 0.5 or v.shape[0] < 2:
         return v
     flat = v.reshape(v.shape[0], -1)
@@ -431,14 +442,17 @@ def _envelope(v: np.ndarray, sigma: float) -> np.ndarray:
     if cols.size < flat.shape[1]:  # only the channels that move
         out = np.zeros_like(flat)
         if cols.size:
-            out[:, cols] = _envelope(flat[:, cols], sigma)
+            out[:, cols] = _envelope(flat[:, cols], sigma, step)
         return out.reshape(v.shape)
     r = max(1, int(math.ceil(2.0 * sigma)))
-    pos, neg = np.maximum(v, 0.0), np.minimum(v, 0.0)
-    zeros = np.zeros((r,) + v.shape[1:])
+    pos, neg = np.maximum(flat, 0.0), -np.minimum(flat, 0.0)
+    zeros = np.zeros((r, flat.shape[1]))
     hi = np.lib.stride_tricks.sliding_window_view(np.concatenate([zeros, pos, zeros]), 2 * r + 1, axis=0)
     lo = np.lib.stride_tricks.sliding_window_view(np.concatenate([zeros, neg, zeros]), 2 * r + 1, axis=0)
-    return _smooth(hi.max(axis=-1) + lo.min(axis=-1), sigma)
+    hi, lo = hi.max(axis=-1), lo.max(axis=-1)
+    if np.isfinite(step):
+        hi, lo = _cone(hi, step), _cone(lo, step)
+    return _smooth(hi - lo, sigma).reshape(v.shape)
 
 
 class Synthesizer:
@@ -610,16 +624,18 @@ class Synthesizer:
             missing[missing < KEEP_TOL] = 0.0
             if not missing.any():
                 break
-            move = _envelope(missing[..., None] * normal, self.sigma)  # (F, groups, 3)
+            move = _envelope(missing[..., None] * normal, self.sigma, KEEP_SPEED / self.fps)  # (F, groups, 3)
             p = p + self._posture(move, seated, held)
         return p
 
     def _posture(self, move: np.ndarray, seated: np.ndarray, held: np.ndarray) -> np.ndarray:
         """(F, joints, 3) joint moves that carry each kept part by ``move`` (F, groups, 3)."""
         out = np.zeros((move.shape[0], len(JOINTS), 3))
-        head = move[:, _KEEP.index("head")]
+        head, lean = move[:, _KEEP.index("head")], move[:, _KEEP.index("trunk")]
         amount = np.linalg.norm(head, axis=1)
         unit = head / np.maximum(amount, 1e-12)[:, None]
+        # the trunk's lean carries the head too: only what it leaves is the head's own to make up
+        amount = amount - np.clip(np.sum(lean * unit, axis=1), 0.0, amount)
         neck = np.minimum(amount, NECK_DROP)
         trunk = np.minimum(amount - neck, TRUNK_DROP)
         rest = amount - neck - trunk
@@ -627,7 +643,7 @@ class Synthesizer:
         pelvis = (1.0 - seated) * rest
         out += (neck[:, None, None] * _W_NECK + trunk[:, None, None] * _W_TRUNK
                 + pelvis[:, None, None] * _W_PELVIS) * unit[:, None, :]
-        out += _W_LEAN[None, :, None] * move[:, _KEEP.index("trunk")][:, None, :]
+        out += _W_LEAN[None, :, None] * lean[:, None, :]
         for k, s in enumerate(("l", "r")):
             out += ((1.0 - held[:, k])[:, None, None] * _W_FOOT[s][None, :, None]
                     * move[:, _KEEP.index(f"foot_{s}")][:, None, :])
@@ -642,7 +658,7 @@ class Synthesizer:
         fix = full - plain
         if np.abs(fix).max() < KEEP_TOL:
             return full, held
-        spread = _envelope(fix, self.sigma)
+        spread = _envelope(fix, self.sigma, KEEP_SPEED / self.fps)
         # a held foot is where its contact puts it: its leg's share fades in after a hold ends (and
         # out before one starts) instead of being cut there, which would make the foot jump
         held_now = contacts.held()
