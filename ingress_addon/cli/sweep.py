@@ -46,6 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="layout preset the grid varies, or a JSON layout file (default car1_small_wagon)",
     )
     parser.add_argument(
+        "--door-side",
+        choices=("left", "right"),
+        default=None,
+        help="put the base layout's door on this side (a right door is the mirror image of a left one)",
+    )
+    parser.add_argument(
         "--grid",
         action="append",
         default=[],
@@ -106,6 +112,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _spec(args: argparse.Namespace, strategies: list[str]) -> core_sweep.SweepSpec:
+    import dataclasses
     import json
 
     if args.base.endswith(".json"):
@@ -116,6 +123,8 @@ def _spec(args: argparse.Namespace, strategies: list[str]) -> core_sweep.SweepSp
             raise CliError(f"{args.base}: {exc}") from None
     else:
         base = core_layout.preset(args.base)
+    if getattr(args, "door_side", None):
+        base = dataclasses.replace(base, door_side=args.door_side)
     grid: dict[str, list[float]] = {}
     for item in args.grid:
         name, sep, values = item.partition("=")

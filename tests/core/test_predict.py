@@ -229,3 +229,46 @@ def test_presets_agree_with_the_captured_layouts():
         for key, value in side.items():
             assert preset[key] == (pytest.approx(value) if isinstance(value, float) else value), (
                 f"{path}: {key} {value} differs from preset {side['name']}: {preset[key]}")
+
+
+def test_right_door_prediction_and_sweep_row_mirror_the_left(predictor):
+    """Prediction for a right-door car is the mirror image of the same request with the door on the
+    left (within 1 mm on every joint and frame), and the sweep's row gives the same clearances."""
+    from dataclasses import replace
+
+    from ingress_addon.core.review import sweep as core_sweep
+    from ingress_addon.core.synthesis.synthesizer import mirror_positions
+
+    left = core_layout.preset("car3_sports")
+    right = replace(left, door_side="right")
+    for strategy, stature in (("A_head_first", 1.62), ("B_hips_first", 1.86)):
+        a = predictor.predict(left, strategy=strategy, stature=stature, fps=20.0)
+        b = predictor.predict(right, strategy=strategy, stature=stature, fps=20.0)
+        assert np.linalg.norm(mirror_positions(b.positions) - a.positions, axis=-1).max() < 1e-3
+        rows = [core_sweep.evaluate(predictor, core_sweep.Design(0, lay, strategy, stature))
+                for lay in (left, right)]
+        for col in ("min_clearance_m", "head_clearance_m", "peak_trunk_flexion_deg"):
+            assert abs(rows[0][col] - rows[1][col]) < 1e-3 * (1 if col.endswith("_m") else 1000), col
+        assert rows[0]["feasible"] == rows[1]["feasible"] == int(a.feasible)
+
+
+def test_an_impossible_design_is_marked_in_the_row_and_the_heat_map(predictor):
+    """A roof 0.63 m over the cushion for a 1.95 m man: the sweep row says infeasible with the reason,
+    and the heat map crosses that cell (its pixels differ from the same field without the mark)."""
+    from dataclasses import replace
+
+    from ingress_addon.core.plot.heatmap import HeatGrid
+    from ingress_addon.core.review import sweep as core_sweep
+
+    low = replace(core_layout.preset("car1_small_wagon"), name="too low", d=0.75, headliner=0.0)
+    row = core_sweep.evaluate(predictor, core_sweep.Design(0, low, "A_head_first", 1.95))
+    assert row["feasible"] == 0 and "cannot fit under the roof" in row["infeasible_reason"]
+    assert core_sweep.format_row(row)[core_sweep.COLUMNS.index("feasible")] == "0"
+    grids = [HeatGrid("head_clearance_m", "d", "s", [0.75, 0.85], [0.0, 0.1]) for _ in range(2)]
+    for k, g in enumerate(grids):
+        g.add(0.75, 0.0, row["head_clearance_m"], feasible=k == 1)
+        for d, s in ((0.85, 0.0), (0.75, 0.1), (0.85, 0.1)):
+            g.add(d, s, 0.02)
+    marked, plain = (g.render(margin=0.02) for g in grids)
+    assert grids[0].infeasible[0, 0] and not grids[1].infeasible.any()
+    assert np.abs(marked - plain).max() > 0.5
