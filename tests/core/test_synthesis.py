@@ -312,16 +312,16 @@ def _map_points(model, count: int, seed: int) -> np.ndarray:
     return lo + np.random.default_rng(seed).random((count, 2)) * (hi - lo)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 25 not done: neck flexion rate 109 deg/s against the training "
-                   "set's 101 at the head-first centre in car 3 (16-clip map); see the docstring")
 def test_no_pops_at_the_group_centres_in_every_preset(model, exemplars):
     """Every joint's acceleration and every joint angle's rate of a synthesised motion stay within
     the training motions' own largest ones (a pop - a joint pushed onto an obstacle in one frame -
-    exceeds them), for the group centres (the demo's representatives) in every preset car.  Not yet
-    random map points (measured: the trunk's lean rate up to 131 deg/s against the set's 128), nor the
-    legs' accelerations and the ankle angles: a foot hold ending, or a free foot crossing the sill's
-    edge (the support under a sole point jumps there), still moves a foot in one frame (measured
-    before issue 25 too)."""
+    exceeds them), for the group centres (the demo's representatives) in every preset car.
+    Not yet (measured, 3 random points x 4 cars on this 16-clip map): random points, where the
+    trunk's lean reaches 130-135 deg/s against the set's 128, and a point far from the data whose
+    one-hot blend (a small woman's hips-first clip for a 1.75 m man in the sports car) gets its foot
+    holds released by the projector (upper body 206 m/s^2); nor the ankles (their angle rate up to
+    ~1.4x the set's where a foot leaves the ground: the projector lifts the foot the blend puts into
+    the floor) and the legs' accelerations."""
     own = [_rates(e.positions, e.fps) for e in exemplars]
     acc_max = max(a for a, _ in own)
     rate_max = {k: max(r[k] for _, r in own) for k in own[0][1]}

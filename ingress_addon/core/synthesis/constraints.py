@@ -342,6 +342,20 @@ class Projector:
             shift = np.sum((excess / np.maximum(dist, 1e-12))[..., None] * d, axis=1)
             p[:, self._pelvis_all] += shift[:, None, :]
 
+    def reach_shift(self, p: np.ndarray, contacts: Contacts) -> np.ndarray:
+        """(F, 3) how far the lengths pass would move the pelvis towards held feet out of reach (the
+        shift synthesis spreads in time before projecting, so a hold ending does not drop the body)."""
+        held = np.isfinite(contacts.ankle[..., 0])
+        if not held.any():
+            return np.zeros((p.shape[0], 3))
+        q = p.copy()
+        seated = np.isfinite(contacts.pelvis_z)
+        q[:, _I["pelvis"], 2] = np.where(seated, contacts.pelvis_z, q[:, _I["pelvis"], 2])
+        self._place_part(q, 0)
+        before = q[:, _I["pelvis"]].copy()
+        self._reach(q, held, np.where(held[..., None], contacts.ankle, 0.0))
+        return q[:, _I["pelvis"]] - before
+
     def _leg_ik(self, p: np.ndarray, held: np.ndarray, ankle_t: np.ndarray, toe_t: np.ndarray) -> None:
         """Both legs with a held foot as analytic two-bone chains onto the ankle target, the knee in
         the plane of its current particle (which is how a pushed knee swivels about hip-ankle)."""

@@ -85,12 +85,19 @@ KEEP_PASSES = 2
 NECK_DROP = 0.03
 """Metres of head movement taken by neck and head flexion alone before the trunk joins in (Causse
 et al. 2012: under a lower roof people bend the neck first, then the trunk, then lower the pelvis)."""
+NECK_SHARE = 0.6
+"""Until NECK_DROP is reached, this share of the head's move is the neck's, the rest the trunk's
+(all of it in the neck would bend it faster than people do)."""
 TRUNK_DROP = 0.20
 """Metres of head movement taken by trunk flexion (about the pelvis) before the pelvis is lowered."""
 INFEASIBLE_DEPTH = 0.005
 """A synthesised motion still this deep (m) in the mock-up after the projection is infeasible: the
 body cannot pass or sit in that layout (the checks' penetration bound, core.review.checks)."""
 ROOF_PARTS = ("roof", "roof_side", "roof_rail")
+EASE_TOL = 0.005
+"""A foot's frame-to-frame velocity jump (m) at a hold's end below this is a foot lifting off (no ease)."""
+EASE_FEET = 0.25
+"""Seconds over which a foot's jump away from its held place is eased out after the projection."""
 ESTIMATE_PASSES = 4
 """Collision passes of the first projection, whose correction is only spread in time (the exact
 projection that follows has the full budget)."""
@@ -351,6 +358,39 @@ def _ease_into_holds(b: np.ndarray, held: np.ndarray, joints: list[int], targets
     b[:, joints] += out
 
 
+def _ease_jumps(p: np.ndarray, held: np.ndarray, joints: list[int], ramp: int) -> np.ndarray:
+    """At each end of each held run, the jump of the joints from the held frame to the free one
+    next to it is taken back there and given out again over ramp frames (smoothstep), in place:
+    the free joints leave their held place with no velocity jump.  Returns (F,) the frames moved."""
+    idx = np.flatnonzero(held)
+    n = p.shape[0]
+    moved = np.zeros(n, bool)
+    if idx.size == 0 or ramp < 1:
+        return moved
+    d = np.arange(1, ramp + 1)
+    x = (d - 1) / ramp
+    fade = 1.0 - x * x * (3.0 - 2.0 * x)
+    for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
+        for edge, step in ((run[-1], 1), (run[0], -1)):
+            nxt, after = edge + step, edge + 2 * step
+            if not 0 <= after < n or held[nxt] or held[after]:
+                continue
+            # the velocity jump: where the free joints are against where their own next step and
+            # the held place put them (a foot that lifts off smoothly has none)
+            jump = p[edge, joints] - 2.0 * p[nxt, joints] + p[after, joints]
+            if np.abs(jump).max() < EASE_TOL:
+                continue
+            frames = edge + step * d
+            ok = (frames >= 0) & (frames < n)
+            frames, w = frames[ok], fade[ok]
+            stop = np.flatnonzero(held[frames])
+            if stop.size:  # never into the next hold
+                frames, w = frames[:stop[0]], w[:stop[0]]
+            p[frames[:, None], joints] += w[:, None, None] * jump[None]
+            moved[frames] = True
+    return moved
+
+
 SLIDE_RADIUS = 0.004
 """A held ball of the foot stays within this of its mean place over the held run (so it slides at
 most twice this, inside the 10 mm bound; a blend of planted feet that drift apart would slide)."""
@@ -383,8 +423,8 @@ _ARMS = ("shoulder", "elbow", "wrist")
 _W_NECK = _joint_weights({"head": 1.0, "head_top": 1.0})[None, :, None]
 _W_TRUNK = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 0.85, "chest": 0.6, "spine": 0.3,
                            **{f"{a}_{s}": 0.7 for a in _ARMS for s in "lr"}})[None, :, None]
-_W_PELVIS = _joint_weights({j: 1.0 for j in JOINTS if j.split("_")[0] not in ("knee", "ankle", "toe")}
-                           )[None, :, None]
+_W_BODY = _joint_weights({j: 1.0 for j in JOINTS if j.split("_")[0] not in ("knee", "ankle", "toe")}
+                         )[None, :, None]
 _W_LEAN = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 1.0, "chest": 1.0, "spine": 0.5,
                           **{f"{a}_{s}": 1.0 for a in _ARMS for s in "lr"}})
 _W_FOOT = {s: _joint_weights({f"toe_{s}": 1.0, f"ankle_{s}": 1.0, f"knee_{s}": 0.5}) for s in "lr"}
@@ -615,6 +655,11 @@ class Synthesizer:
 
         Each moves along the direction away from the nearest obstacle by the missing margin; the
         lengths pass of the projection turns the moves into rotations about the joints kept."""
+        # the body moved towards a held foot out of the legs' reach: eased in and out over the
+        # neighbouring frames instead of dropping back the frame the hold ends
+        reach = self.projector.reach_shift(p, contacts)
+        if np.abs(reach).max() > 1e-6:
+            p = p + _envelope(reach, self.sigma, KEEP_SPEED / self.fps)[:, None, :] * _W_BODY
         seated = _smooth(np.isfinite(contacts.pelvis_z).astype(float), self.sigma)
         held = _smooth(contacts.held().astype(float), self.sigma)
         for _ in range(KEEP_PASSES):
@@ -636,13 +681,13 @@ class Synthesizer:
         unit = head / np.maximum(amount, 1e-12)[:, None]
         # the trunk's lean carries the head too: only what it leaves is the head's own to make up
         amount = amount - np.clip(np.sum(lean * unit, axis=1), 0.0, amount)
-        neck = np.minimum(amount, NECK_DROP)
+        neck = np.minimum(NECK_SHARE * amount, NECK_DROP)
         trunk = np.minimum(amount - neck, TRUNK_DROP)
         rest = amount - neck - trunk
         trunk = trunk + seated * rest  # a seated pelvis stays on the cushion
         pelvis = (1.0 - seated) * rest
         out += (neck[:, None, None] * _W_NECK + trunk[:, None, None] * _W_TRUNK
-                + pelvis[:, None, None] * _W_PELVIS) * unit[:, None, :]
+                + pelvis[:, None, None] * _W_BODY) * unit[:, None, :]
         out += _W_LEAN[None, :, None] * lean[:, None, :]
         for k, s in enumerate(("l", "r")):
             out += ((1.0 - held[:, k])[:, None, None] * _W_FOOT[s][None, :, None]
@@ -652,16 +697,24 @@ class Synthesizer:
     def _project_smoothly(self, p: np.ndarray, contacts: Contacts) -> tuple[np.ndarray, Contacts]:
         """The exact projection, with its correction (what the collision passes add to the lengths
         and contacts) first spread over the neighbouring frames: a volume pushed out in one frame
-        would otherwise make a joint jump there."""
+        would otherwise make a joint jump there.  First, the leg of a held foot as the contacts and
+        the two-bone solution put it (knee included) is eased into the free frames around the hold,
+        so the leg does not jump back to the blend's knee when the hold ends."""
         plain = self.projector.project(p, contacts, False)
+        held_now = contacts.held()
+        p = p.copy()
+        for k, s in enumerate(("l", "r")):
+            on = held_now[:, k]
+            if on.any() and not on.all():
+                _ease_into_holds(p, on, _LEG[s], plain[on][:, _LEG[s]], self.ramp)
+                plain = self.projector.project(p, contacts, False)
         full, held = self.projector.project_contacts(p, contacts, True, ESTIMATE_PASSES)
         fix = full - plain
         if np.abs(fix).max() < KEEP_TOL:
-            return full, held
+            return self._ease_feet(full, held), held
         spread = _envelope(fix, self.sigma, KEEP_SPEED / self.fps)
         # a held foot is where its contact puts it: its leg's share fades in after a hold ends (and
         # out before one starts) instead of being cut there, which would make the foot jump
-        held_now = contacts.held()
         reach = max(2.0 * self.sigma, 1.0)
         for k, s in enumerate(("l", "r")):
             if held_now[:, k].any():
@@ -672,7 +725,24 @@ class Synthesizer:
         full[rows] = again
         for name in ("toe", "ankle", "pelvis_z"):
             getattr(held, name)[rows] = getattr(held_again, name)
-        return full, held
+        return self._ease_feet(full, held), held
+
+    def _ease_feet(self, p: np.ndarray, contacts: Contacts) -> np.ndarray:
+        """A foot leaving (or reaching) its support where the projection put the free foot away from
+        its held place (out of the ground, over the sill) would jump there: the leg's jump is eased
+        out over EASE_FEET after the hold (and before it), then lengths and contacts are
+        projected again.  Between two places clear of the mock-up the eased foot stays about clear;
+        the feasibility check measures what is left."""
+        held = contacts.held()
+        moved = np.zeros(p.shape[0], bool)
+        for k, s in enumerate(("l", "r")):
+            on = held[:, k]
+            if on.any() and not on.all():
+                moved |= _ease_jumps(p, on, _LEG[s], int(round(EASE_FEET * self.fps)))
+        rows = np.flatnonzero(moved)
+        if rows.size:
+            p[rows] = self.projector.project(p[rows], contacts.take(rows), True)
+        return p
 
     def _feasibility(self, p: np.ndarray, contacts: Contacts) -> tuple[bool, str]:
         """(feasible, reason): whether the projected motion is still in the mock-up somewhere."""
