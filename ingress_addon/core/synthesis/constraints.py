@@ -78,6 +78,8 @@ KEEP_GROUPS: dict[str, tuple[str, ...]] = {
     "trunk": ("neck", "trunk_high", "shoulders"),
     "foot_l": ("foot_l",),
     "foot_r": ("foot_r",),
+    "thigh_l": ("thigh_l", "shank_l"),
+    "thigh_r": ("thigh_r", "shank_r"),
 }
 """Body parts whose clearance to the obstacles synthesis keeps, each adapted its own way
 (core.synthesis.synthesizer.Synthesizer._keep_margins)."""

@@ -98,9 +98,9 @@ EASE_TOL = 0.005
 """A foot's frame-to-frame velocity jump (m) at a hold's end below this is a foot lifting off (no ease)."""
 EASE_FEET = 0.25
 """Seconds over which a foot's jump away from its held place is eased out after the projection."""
-ESTIMATE_PASSES = 4
+ESTIMATE_PASSES = 3
 """Collision passes of the first projection, whose correction is only spread in time (the exact
-projection that follows has the full budget)."""
+projection that follows has the full budget), and of the one after easing the feet (small moves)."""
 
 
 def mirror_positions(p: np.ndarray) -> np.ndarray:
@@ -428,6 +428,7 @@ _W_BODY = _joint_weights({j: 1.0 for j in JOINTS if j.split("_")[0] not in ("kne
 _W_LEAN = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 1.0, "chest": 1.0, "spine": 0.5,
                           **{f"{a}_{s}": 1.0 for a in _ARMS for s in "lr"}})
 _W_FOOT = {s: _joint_weights({f"toe_{s}": 1.0, f"ankle_{s}": 1.0, f"knee_{s}": 0.5}) for s in "lr"}
+_W_KNEE = {s: _joint_weights({f"knee_{s}": 1.5, f"ankle_{s}": 0.5, f"toe_{s}": 0.5}) for s in "lr"}
 """How much of a kept part's move each joint takes (the rest of the posture is kept by the
 lengths pass, so a head moved more than the chest is a flexed neck, etc.)."""
 
@@ -651,7 +652,9 @@ class Synthesizer:
           while seated the trunk takes it all);
         * upper trunk (neck, chest, shoulders; at a pillar or under the rail): the trunk leans or
           turns about the pelvis;
-        * a free foot: lifted (ankle and ball, the knee half) away from the sill.
+        * a free foot: lifted (ankle and ball, the knee half) away from the sill;
+        * a thigh or shank near the sill: the knee lifts (the lower leg half), a held leg's knee
+          swivelling about the hip-ankle line.
 
         Each moves along the direction away from the nearest obstacle by the missing margin; the
         lengths pass of the projection turns the moves into rotations about the joints kept."""
@@ -692,6 +695,8 @@ class Synthesizer:
         for k, s in enumerate(("l", "r")):
             out += ((1.0 - held[:, k])[:, None, None] * _W_FOOT[s][None, :, None]
                     * move[:, _KEEP.index(f"foot_{s}")][:, None, :])
+            # the leg over the sill: the knee lifts (a held foot's knee swivels about hip-ankle)
+            out += _W_KNEE[s][None, :, None] * move[:, _KEEP.index(f"thigh_{s}")][:, None, :]
         return out
 
     def _project_smoothly(self, p: np.ndarray, contacts: Contacts) -> tuple[np.ndarray, Contacts]:
@@ -702,12 +707,15 @@ class Synthesizer:
         so the leg does not jump back to the blend's knee when the hold ends."""
         plain = self.projector.project(p, contacts, False)
         held_now = contacts.held()
+        before = p
         p = p.copy()
         for k, s in enumerate(("l", "r")):
             on = held_now[:, k]
             if on.any() and not on.all():
                 _ease_into_holds(p, on, _LEG[s], plain[on][:, _LEG[s]], self.ramp)
-                plain = self.projector.project(p, contacts, False)
+        eased = np.flatnonzero(np.any(p != before, axis=(1, 2)))  # frames are projected independently
+        if eased.size:
+            plain[eased] = self.projector.project(p[eased], contacts.take(eased), False)
         full, held = self.projector.project_contacts(p, contacts, True, ESTIMATE_PASSES)
         fix = full - plain
         if np.abs(fix).max() < KEEP_TOL:
@@ -741,7 +749,7 @@ class Synthesizer:
                 moved |= _ease_jumps(p, on, _LEG[s], int(round(EASE_FEET * self.fps)))
         rows = np.flatnonzero(moved)
         if rows.size:
-            p[rows] = self.projector.project(p[rows], contacts.take(rows), True)
+            p[rows] = self.projector.project(p[rows], contacts.take(rows), True, ESTIMATE_PASSES)
         return p
 
     def _feasibility(self, p: np.ndarray, contacts: Contacts) -> tuple[bool, str]:
