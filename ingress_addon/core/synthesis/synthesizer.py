@@ -21,13 +21,29 @@ target's length and rigid pelvis / chest shapes; see constraints.py):
    synthesised keyframe frames, piecewise linearly) and the normalised motions are blended with
    the weights: joint positions and the contact flags (feet on their support, pelvis seated).
 4. Keyframe poses (the blend at the keyframe frames, plus the first and last frame) are
-   projected: contacts held first, link lengths, body volumes out of the mock-up.
+   projected onto contacts and link lengths (not the mock-up: step 6 keeps them clear).
 5. Between keyframes the blend is deformed to meet the projected keyframe poses at both ends,
    with its start velocity continuing the previous segment (a cubic Hermite displacement per
    segment).  Deforming each exemplar's segment and then blending gives the same result because
    the deformation is linear in the segment and the weights sum to 1; doing it once on the blend
-   keeps the blend and deformation cheap (the collision passes of step 6 dominate).
-6. The whole motion is projected again (contacts per frame, lengths, collisions).
+   keeps the blend and deformation cheap (the collision passes of step 7 dominate).
+6. Adaptation the way people adapt (issue 25, ``Synthesizer._keep_margins``): every exemplar's own
+   clearance to the obstacles of its own car (head, upper trunk, each thigh/shank, each foot;
+   capped at constraints.KEEP_CAP) is blended like its joints; where the motion comes closer than
+   that, the posture changes by the missing margin along the direction away from the obstacle -
+   the head by neck flexion first, then trunk flexion, then a lower pelvis (Causse et al. 2012);
+   the upper trunk by a lean; a knee or a free foot lifted over the sill - spread over the
+   neighbouring frames (running maximum, at most KEEP_SPEED, Gaussian of KEEP_SIGMA).
+7. The whole motion is projected (contacts per frame, lengths, collisions), the projection's
+   correction is spread over the neighbouring frames the same way and the motion projected again
+   (the exact projection is the last guard); a foot's jump where its hold ends is eased out.
+8. Feasibility: a volume still more than INFEASIBLE_DEPTH in the mock-up makes the result
+   ``feasible = False`` with the reason (the head under the roof with the pelvis on the seat, a
+   foot over the sill, or where the body is stuck), also as a warning.
+
+A right-hand door is synthesised as the mirror image of the same request for the car with the
+door on the left (target, layout and exemplars mirrored in; the result mirrored out), so the two
+are exact mirror images (x negated, left and right joints swapped).
 """
 
 from __future__ import annotations
