@@ -758,6 +758,7 @@ class Synthesizer:
         projected again.  Between two places clear of the mock-up the eased foot stays about clear;
         the feasibility check measures what is left."""
         held = contacts.held()
+        p_in, p = p, p.copy()
         moved = np.zeros(p.shape[0], bool)
         for k, s in enumerate(("l", "r")):
             on = held[:, k]
@@ -765,7 +766,11 @@ class Synthesizer:
                 moved |= _ease_jumps(p, on, _LEG[s], int(round(EASE_FEET * self.fps)))
         rows = np.flatnonzero(moved)
         if rows.size:
-            p[rows] = self.projector.project(p[rows], contacts.take(rows), True, ESTIMATE_PASSES)
+            before = p_in[rows]
+            eased = self.projector.project(p[rows], contacts.take(rows), True)
+            # never deeper in the mock-up than without the ease (a foot eased into the ground)
+            worse = self.projector.penetration(eased) > self.projector.penetration(before) + 1e-4
+            p[rows] = np.where(worse[:, None, None], before, eased)
         return p
 
     def _feasibility(self, p: np.ndarray, contacts: Contacts) -> tuple[bool, str]:
