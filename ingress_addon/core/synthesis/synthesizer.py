@@ -110,6 +110,8 @@ INFEASIBLE_DEPTH = 0.005
 """A synthesised motion still this deep (m) in the mock-up after the projection is infeasible: the
 body cannot pass or sit in that layout (the checks' penetration bound, core.review.checks)."""
 ROOF_PARTS = ("roof", "roof_side", "roof_rail")
+SPREAD_TOL = 1e-4
+"""Frames whose spread correction is below this (m) keep the first projection's result."""
 EASE_TOL = 0.005
 """A foot's frame-to-frame velocity jump (m) at a hold's end below this is a foot lifting off (no ease)."""
 EASE_FEET = 0.25
@@ -744,7 +746,8 @@ class Synthesizer:
             if held_now[:, k].any():
                 ramp = np.clip(_distance_to(held_now[:, k]) / reach, 0.0, 1.0)
                 spread[:, _LEG[s]] *= (ramp * ramp * (3.0 - 2.0 * ramp))[:, None, None]
-        rows = np.flatnonzero(np.abs(spread).max(axis=(1, 2)) > 1e-9)  # elsewhere nothing changes
+        # elsewhere the estimate moved nothing by more than SPREAD_TOL either: it stands
+        rows = np.flatnonzero(np.abs(spread).max(axis=(1, 2)) > SPREAD_TOL)
         again, held_again = self.projector.project_contacts((p + spread)[rows], contacts.take(rows), True)
         full[rows] = again
         for name in ("toe", "ankle", "pelvis_z"):
@@ -767,7 +770,7 @@ class Synthesizer:
         rows = np.flatnonzero(moved)
         if rows.size:
             before = p_in[rows]
-            eased = self.projector.project(p[rows], contacts.take(rows), True)
+            eased = self.projector.project(p[rows], contacts.take(rows), True, ESTIMATE_PASSES)
             # never deeper in the mock-up than without the ease (a foot eased into the ground)
             worse = self.projector.penetration(eased) > self.projector.penetration(before) + 1e-4
             p[rows] = np.where(worse[:, None, None], before, eased)
