@@ -62,8 +62,9 @@ class INGRESS_PT_synthesis(SubPanel, bpy.types.Panel):
                 box.label(text="Far from the data: the motion is a guess", icon="BLANK1")
         if group.last_action:
             box.label(text=f"Action: {group.last_action}")
+        bad = group.last_message.startswith("infeasible:")  # issue 25: the layout cannot be done
         for i, line in enumerate(_wrap(group.last_message, 40)):
-            box.label(text=line, icon="INFO" if i == 0 else "BLANK1")
+            box.label(text=line, icon=("ERROR" if bad else "INFO") if i == 0 else "BLANK1")
         row = layout.row(align=True)
         row.prop(group, "bvh_path", text="")
         row.operator("ingress.export_synthesis_bvh", text="", icon="EXPORT")

@@ -656,8 +656,8 @@ class Synthesizer:
         taking = [self.ids[i] for i in part]
         motion = Motion(p, self.fps, JOINTS, name, meta={"events": dict(ev), "taking_part": taking,
                                                          "feasible": feasible})
-        if not feasible:
-            warnings.append(f"infeasible: {reason}")
+        if not feasible:  # first, so the sidebar and the CLI lead with it
+            warnings.insert(0, f"infeasible: {reason}")
         return SynthesisResult(motion, ev, s2, taking, warnings, None, contacts, feasible, reason)
 
     # ------------------------------------------------------------------ adaptation
