@@ -221,6 +221,25 @@ def test_far_point_warns_and_stale_map_is_refused(trained_scene):
     assert {a.name: a for a in bpy.data.actions} == before
 
 
+def test_infeasible_layout_leads_the_sidebar_message(trained_scene):
+    """A 1.95 m manikin under a roof 0.63 m over the cushion: the synthesis says it is infeasible
+    (the sidebar's message starts with it, the operator reports it) instead of showing a clearance."""
+    from dataclasses import replace
+
+    from ingress_addon.blender import ops_synthesis, props
+
+    scene = bpy.context.scene
+    group = ops_synthesis.settings(scene)
+    group.live = False
+    group.target = "MANIKIN"
+    group.use_percentile = False
+    group.stature = 1.95
+    props.store_layout(scene, replace(PRESETS["car1_small_wagon"], name="too low", d=0.75, headliner=0.0))
+    result = ops_synthesis.synthesize_scene(scene, (0.0, 0.0))
+    assert not result.feasible
+    assert group.last_message.startswith("infeasible: the head cannot fit under the roof")
+
+
 def test_exported_bvh_reimports_with_its_events(tmp_path, exemplars):
     from ingress_addon.blender import library
     from ingress_addon.cli.synthesize import sidecar
