@@ -138,19 +138,28 @@ class HeatGrid:
         return img
 
     def _cross_infeasible(self, area: np.ndarray) -> None:
-        """A black X over each infeasible cell (centred on its grid point, as the bilinear field is)."""
+        """A black X over each infeasible cell: the diagonals of the part of the plot nearest its
+        grid point (the field is drawn bilinearly between grid points), inset a little."""
         ny, nx = self.infeasible.shape
         h, w = area.shape[:2]
-        half_x = max(2, int(0.35 * w / max(nx - 1, 1)) if nx > 1 else w // 3)
-        half_y = max(2, int(0.35 * h / max(ny - 1, 1)) if ny > 1 else h // 3)
-        half = min(half_x, half_y)
+
+        def bounds(k: int, n: int, size: int) -> tuple[float, float]:
+            if n < 2:
+                return 0.0, size - 1.0
+            step = (size - 1.0) / (n - 1)
+            return max(0.0, (k - 0.5) * step), min(size - 1.0, (k + 0.5) * step)
+
         for j, i in zip(*np.nonzero(self.infeasible)):
-            cx = int(round(i * (w - 1) / max(nx - 1, 1))) if nx > 1 else w // 2
-            cy = int(round(j * (h - 1) / max(ny - 1, 1))) if ny > 1 else h // 2
-            for d in range(-half, half + 1):
-                for x, y in ((cx + d, cy + d), (cx + d, cy - d)):
-                    if 0 <= x < w and 0 <= y < h:
-                        area[max(y - 1, 0) : y + 1, max(x - 1, 0) : x + 1] = 0.0
+            x0, x1 = bounds(int(i), nx, w)
+            y0, y1 = bounds(int(j), ny, h)
+            ix, iy = 0.15 * (x1 - x0), 0.15 * (y1 - y0)
+            x0, x1, y0, y1 = x0 + ix, x1 - ix, y0 + iy, y1 - iy
+            steps = int(max(x1 - x0, y1 - y0)) + 2
+            t = np.linspace(0.0, 1.0, steps)
+            xs = np.rint(x0 + t * (x1 - x0)).astype(int)
+            for ys in (np.rint(y0 + t * (y1 - y0)).astype(int), np.rint(y1 - t * (y1 - y0)).astype(int)):
+                for dx in (0, 1):
+                    area[ys, np.minimum(xs + dx, w - 1)] = 0.0
 
     def write_png(self, path: str, margin: float | None = None) -> None:
         map_raster.write_png(path, self.render(margin))

@@ -786,8 +786,13 @@ class Synthesizer:
         seated = bool(np.isfinite(contacts.pelvis_z[f]))
         if part in ROOF_PARTS and volume in ("head", "neck", "trunk_high", "shoulders") and seated:
             return False, f"the head cannot fit under the roof with the pelvis on the seat ({mm}, {when})"
-        if part == "sill" and (volume.startswith("foot") or volume.startswith("shank")):
+        leg = volume.startswith(("foot", "shank", "thigh"))
+        if part == "sill" and leg:
             return False, f"a foot cannot clear the sill ({mm}, {when})"
+        if part in ("car_floor", "seat_cushion", "seat_back", "ground") and leg:
+            return False, f"the legs do not fit between the seat and the floor ({mm}, {when})"
+        if part in ("car_floor", "seat_cushion", "seat_back", "ground"):
+            return False, f"the body does not fit on the seat ({mm}, {when})"
         return False, f"the body cannot pass the door ({mm}, {when})"
 
     def _warp_jumps(self, part: np.ndarray, w: np.ndarray, order: np.ndarray, knots: np.ndarray,
