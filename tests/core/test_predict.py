@@ -272,3 +272,26 @@ def test_an_impossible_design_is_marked_in_the_row_and_the_heat_map(predictor):
     marked, plain = (g.render(margin=0.02) for g in grids)
     assert grids[0].infeasible[0, 0] and not grids[1].infeasible.any()
     assert np.abs(marked - plain).max() > 0.5
+
+
+def test_an_impossible_design_review_says_so_first(tmp_path):
+    """The review of an infeasible design (a 1.95 m man under a roof 0.63 m over the cushion) writes
+    its report with the reason first, and the BVH sidecar carries the flag."""
+    import json
+    from dataclasses import replace
+
+    from ingress_addon.core.review import sweep as core_sweep
+
+    lib = core_predict.Library.from_captured(core_predict.load_captured(
+        sorted(os.path.join(ROOT, "sample_data", "clips", f) for f in os.listdir(
+            os.path.join(ROOT, "sample_data", "clips")) if f.endswith(".bvh") and "A_head_first" in f)[::4]))
+    low = replace(core_layout.preset("car1_small_wagon"), name="too low", d=0.75, headliner=0.0)
+    spec = core_sweep.SweepSpec(base=low, strategies=["A_head_first"], statures=[1.95])
+    out = str(tmp_path / "sw")
+    core_sweep.plan(spec, lib, out)
+    predictor = core_sweep.load_predictor(core_sweep.predictor_path(out))
+    paths = core_sweep.review(spec, predictor, out, 0, fps=15.0)
+    html = open(os.path.join(paths["report"], "index.html"), encoding="utf-8").read()
+    assert "INFEASIBLE: the head cannot fit under the roof" in html
+    side = json.load(open(os.path.splitext(paths["bvh"])[0] + ".json", encoding="utf-8"))
+    assert side["feasible"] is False and "roof" in side["infeasible_reason"]

@@ -110,6 +110,9 @@ INFEASIBLE_DEPTH = 0.005
 """A synthesised motion still this deep (m) in the mock-up after the projection is infeasible: the
 body cannot pass or sit in that layout (the checks' penetration bound, core.review.checks)."""
 ROOF_PARTS = ("roof", "roof_side", "roof_rail")
+FOLD_RATIO = 0.6
+"""A motion whose pelvis-to-neck distance falls below this share of the standing one is infeasible
+(the projector folded the spine to keep the body out; the 80 sample clips' lowest is 0.67)."""
 SPREAD_TOL = 1e-4
 """Frames whose spread correction is below this (m) keep the first projection's result."""
 EASE_TOL = 0.005
@@ -667,7 +670,8 @@ class Synthesizer:
 
         * head: neck and head flexion first (up to NECK_DROP of head movement), then the trunk
           flexes about the pelvis (up to TRUNK_DROP), then the pelvis is lowered (knees bend;
-          while seated the trunk takes it all);
+          a seated pelvis stays on the cushion, and what is still missing is left to the
+          projector, which then finds the motion infeasible rather than folding the person up);
         * upper trunk (neck, chest, shoulders; at a pillar or under the rail): the trunk leans or
           turns about the pelvis;
         * a free foot: lifted (ankle and ball, the knee half) away from the sill;
@@ -705,8 +709,7 @@ class Synthesizer:
         neck = np.minimum(NECK_SHARE * amount, NECK_DROP)
         trunk = np.minimum(amount - neck, TRUNK_DROP)
         rest = amount - neck - trunk
-        trunk = trunk + seated * rest  # a seated pelvis stays on the cushion
-        pelvis = (1.0 - seated) * rest
+        pelvis = (1.0 - seated) * rest  # a seated pelvis stays on the cushion: the rest is not made up
         out += (neck[:, None, None] * _W_NECK + trunk[:, None, None] * _W_TRUNK
                 + pelvis[:, None, None] * _W_BODY) * unit[:, None, :]
         out += _W_LEAN[None, :, None] * lean[:, None, :]
@@ -780,7 +783,21 @@ class Synthesizer:
         """(feasible, reason): whether the projected motion is still in the mock-up somewhere."""
         depth, f, volume, part = self.projector.deepest(p)
         if depth <= INFEASIBLE_DEPTH:
-            return True, ""
+            # kept out, but only by folding the trunk as no person can (the sample clips' pelvis to
+            # neck distance stays above 0.67 of its standing length)
+            rest = self.frame_target.rest
+            trunk = np.linalg.norm(p[:, _I["neck"]] - p[:, _I["pelvis"]], axis=1)
+            ratio = trunk / float(np.linalg.norm(rest[_I["neck"]] - rest[_I["pelvis"]]))
+            f = int(np.argmin(ratio))
+            if ratio[f] >= FOLD_RATIO:
+                return True, ""
+            when = f"at {100 * f / max(p.shape[0] - 1, 1):.0f} % of the motion"
+            head = self.projector.group_clearance(p[f:f + 1])[0][0, _KEEP.index("head")]
+            if np.isfinite(contacts.pelvis_z[f]) and head < 0.01:
+                return False, (f"the head cannot fit under the roof with the pelvis on the seat (only with "
+                               f"the trunk folded to {100 * ratio[f]:.0f} % of its length, {when})")
+            return False, (f"the body passes only with its trunk folded to {100 * ratio[f]:.0f} % of its "
+                           f"length ({when})")
         mm = f"{volume} {1000 * depth:.0f} mm into the {part}"
         when = f"at {100 * f / max(p.shape[0] - 1, 1):.0f} % of the motion"
         seated = bool(np.isfinite(contacts.pelvis_z[f]))
