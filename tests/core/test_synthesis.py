@@ -315,26 +315,58 @@ def _map_points(model, count: int, seed: int) -> np.ndarray:
 def test_no_pops_at_the_group_centres_in_every_preset(model, exemplars):
     """Every joint's acceleration and every joint angle's rate of a synthesised motion stay within
     the training motions' own largest ones (a pop - a joint pushed onto an obstacle in one frame -
-    exceeds them), for the group centres (the demo's representatives) in every preset car.
-    Not yet (measured, 3 random points x 4 cars on this 16-clip map): random points, where the
-    trunk's lean reaches 130-135 deg/s against the set's 128, and a point far from the data whose
-    one-hot blend (a small woman's hips-first clip for a 1.75 m man in the sports car) gets its foot
-    holds released by the projector (upper body 206 m/s^2); nor the ankles (their angle rate up to
-    ~1.4x the set's where a foot leaves the ground: the projector lifts the foot the blend puts into
-    the floor) and the legs' accelerations."""
+    exceeds them many times: 1100 deg/s of neck flexion in car 3 before issue 25), for the group
+    centres (the demo's representatives) in every preset car.  Not the legs' accelerations and the
+    ankle angles: a foot leaving the ground still turns faster than the clips' (up to ~1.4x: the
+    blend puts the foot into the floor and the projector lifts it)."""
     own = [_rates(e.positions, e.fps) for e in exemplars]
     acc_max = max(a for a, _ in own)
     rate_max = {k: max(r[k] for _, r in own) for k in own[0][1]}
-    points = list(model.map.group_centres().values())
     target = Manikin.from_stature(1.75)
     for name, layout in PRESETS.items():
-        for pt in points:
+        for pt in model.map.group_centres().values():
             res = synthesize_at(model, pt, target, layout)
+            assert res.feasible, (name, pt, res.infeasible_reason)
             acc, rates = _rates(res.motion.positions, res.motion.fps)
             assert acc <= acc_max, (name, pt)
             for k, v in rates.items():
                 if not k.startswith("ankle"):  # see the docstring
                     assert v <= rate_max[k], (name, pt, k, v, rate_max[k])
+
+
+POP_TOL = 1.15
+"""A motion is "as smooth" when its rates are within 15 % of the larger of the training motions'
+largest and the unconstrained blend's own (the time-warped blend of a far point can be faster than
+any clip by itself); a projector's pop is many times that."""
+
+
+def test_the_constraint_step_adds_no_pops_at_random_map_points(model, exemplars):
+    """Random map points in every preset car: the feasible results (an infeasible one is said to be
+    impossible, not shown as an answer) have every joint above the knees and every joint angle but
+    the ankles within POP_TOL of the training motions' largest rates or the same blend's without the
+    collision step; most results are feasible."""
+    own = [_rates(e.positions, e.fps) for e in exemplars]
+    acc_max = max(a for a, _ in own)
+    rate_max = {k: max(r[k] for _, r in own) for k in own[0][1]}
+    target = Manikin.from_stature(1.75)
+    points = _map_points(model, 6, 7)
+    feasible = 0
+    for name, layout in PRESETS.items():
+        plain = Synthesizer(model.exemplars, target, layout, collide=False)
+        for pt in points:
+            res = synthesize_at(model, pt, target, layout)
+            if not res.feasible:
+                assert res.infeasible_reason and res.warnings[0].startswith("infeasible:")
+                continue
+            feasible += 1
+            blend_acc, blend_rates = _rates(plain.synthesize(model.map.weights(pt)).motion.positions,
+                                            plain.fps)
+            acc, rates = _rates(res.motion.positions, res.motion.fps)
+            assert acc <= POP_TOL * max(acc_max, blend_acc), (name, pt)
+            for k, v in rates.items():
+                if not k.startswith("ankle"):
+                    assert v <= POP_TOL * max(rate_max[k], blend_rates[k]), (name, pt, k, v)
+    assert feasible >= 0.75 * len(points) * len(PRESETS)
 
 
 def _head_clearance(p: np.ndarray, stature: float, layout) -> np.ndarray:

@@ -110,6 +110,9 @@ INFEASIBLE_DEPTH = 0.005
 """A synthesised motion still this deep (m) in the mock-up after the projection is infeasible: the
 body cannot pass or sit in that layout (the checks' penetration bound, core.review.checks)."""
 ROOF_PARTS = ("roof", "roof_side", "roof_rail")
+RELEASE_MAX = 0.1
+"""Seconds: a motion whose planted feet the projector had to lift (its last resort) on more frames
+than this is infeasible (the body cannot get past with the feet where the exemplars put them)."""
 FOLD_RATIO = 0.6
 """A motion whose pelvis-to-neck distance falls below this share of the standing one is infeasible
 (the projector folded the spine to keep the body out; the 80 sample clips' lowest is 0.67)."""
@@ -647,12 +650,13 @@ class Synthesizer:
         # 6. adapt the posture where the blend comes closer to an obstacle than its exemplars did,
         # 7. project every frame, spread the projector's correction over the neighbouring frames and
         #    project again (the exact projection is the last guard)
+        wanted = contacts.held()
         if self.collide:
             p = self._keep_margins(p, contacts, margins)
             p, contacts = self._project_smoothly(p, contacts)
         else:
             p, contacts = self.projector.project_contacts(p, contacts, False)
-        feasible, reason = self._feasibility(p, contacts) if self.collide else (True, "")
+        feasible, reason = self._feasibility(p, contacts, wanted) if self.collide else (True, "")
         if self.mirrored:
             p, contacts = mirror_positions(p), mirror_contacts(contacts)
         ev = {EVENTS[k]: int(f) for k, f in zip(order, kf)}
@@ -720,6 +724,30 @@ class Synthesizer:
             out += _W_KNEE[s][None, :, None] * move[:, _KEEP.index(f"thigh_{s}")][:, None, :]
         return out
 
+    def _feasible_posture(self, p: np.ndarray, contacts: Contacts, wanted: np.ndarray) -> tuple[bool, str]:
+        """Out of the mock-up, but (a) only with the trunk folded as no person can (the sample clips'
+        pelvis-to-neck distance stays above 0.67 of its standing one), or (b) only with planted feet
+        lifted on more than RELEASE_MAX of the motion?"""
+        last = max(p.shape[0] - 1, 1)
+        rest = self.frame_target.rest
+        trunk = np.linalg.norm(p[:, _I["neck"]] - p[:, _I["pelvis"]], axis=1)
+        ratio = trunk / float(np.linalg.norm(rest[_I["neck"]] - rest[_I["pelvis"]]))
+        f = int(np.argmin(ratio))
+        if ratio[f] < FOLD_RATIO:
+            when = f"at {100 * f / last:.0f} % of the motion"
+            head = self.projector.group_clearance(p[f:f + 1])[0][0, _KEEP.index("head")]
+            if np.isfinite(contacts.pelvis_z[f]) and head < 0.01:
+                return False, (f"the head cannot fit under the roof with the pelvis on the seat (only with "
+                               f"the trunk folded to {100 * ratio[f]:.0f} % of its length, {when})")
+            return False, (f"the body passes only with its trunk folded to {100 * ratio[f]:.0f} % of its "
+                           f"length ({when})")
+        released = np.flatnonzero(np.any(wanted & ~contacts.held(), axis=1))
+        if released.size > RELEASE_MAX * self.fps:
+            span = f"{100 * released[0] / last:.0f}-{100 * released[-1] / last:.0f} %"
+            return False, (f"the feet cannot stay on their support: the body is kept out of the mock-up "
+                           f"only by lifting a planted foot on {released.size} frames ({span} of the motion)")
+        return True, ""
+
     def _project_smoothly(self, p: np.ndarray, contacts: Contacts) -> tuple[np.ndarray, Contacts]:
         """The exact projection, with its correction (what the collision passes add to the lengths
         and contacts) first spread over the neighbouring frames: a volume pushed out in one frame
@@ -779,25 +807,13 @@ class Synthesizer:
             p[rows] = np.where(worse[:, None, None], before, eased)
         return p
 
-    def _feasibility(self, p: np.ndarray, contacts: Contacts) -> tuple[bool, str]:
-        """(feasible, reason): whether the projected motion is still in the mock-up somewhere."""
+    def _feasibility(self, p: np.ndarray, contacts: Contacts, wanted: np.ndarray) -> tuple[bool, str]:
+        """(feasible, reason): whether the projected motion is still in the mock-up somewhere, kept
+        out only by folding the trunk, or only by lifting planted feet off their support (the
+        projector's last resort; ``wanted`` the holds asked for)."""
         depth, f, volume, part = self.projector.deepest(p)
         if depth <= INFEASIBLE_DEPTH:
-            # kept out, but only by folding the trunk as no person can (the sample clips' pelvis to
-            # neck distance stays above 0.67 of its standing length)
-            rest = self.frame_target.rest
-            trunk = np.linalg.norm(p[:, _I["neck"]] - p[:, _I["pelvis"]], axis=1)
-            ratio = trunk / float(np.linalg.norm(rest[_I["neck"]] - rest[_I["pelvis"]]))
-            f = int(np.argmin(ratio))
-            if ratio[f] >= FOLD_RATIO:
-                return True, ""
-            when = f"at {100 * f / max(p.shape[0] - 1, 1):.0f} % of the motion"
-            head = self.projector.group_clearance(p[f:f + 1])[0][0, _KEEP.index("head")]
-            if np.isfinite(contacts.pelvis_z[f]) and head < 0.01:
-                return False, (f"the head cannot fit under the roof with the pelvis on the seat (only with "
-                               f"the trunk folded to {100 * ratio[f]:.0f} % of its length, {when})")
-            return False, (f"the body passes only with its trunk folded to {100 * ratio[f]:.0f} % of its "
-                           f"length ({when})")
+            return self._feasible_posture(p, contacts, wanted)
         mm = f"{volume} {1000 * depth:.0f} mm into the {part}"
         when = f"at {100 * f / max(p.shape[0] - 1, 1):.0f} % of the motion"
         seated = bool(np.isfinite(contacts.pelvis_z[f]))
