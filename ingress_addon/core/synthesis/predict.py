@@ -15,10 +15,12 @@ Then the blend goes through synthesis' constraint step (issue 10, core.synthesis
 these weights): every motion is retargeted to the target body and the new seat, the event times
 are blended and the motions time-normalised onto them (only motions with the blended event order
 take part), contacts are held (feet on the new floor, pelvis on the new seat), every link gets the
-target manikin's length and the body volumes are pushed out of the new door frame and roof.  So a
-prediction and a map synthesis share one adaptation; what prediction adds is the layout-space
-weighting, ``Prediction.outside`` (for every layout parameter and the stature, how far outside the
-captured range the request is) and ``uncertainty_m`` (the GP posterior's expected error).
+target manikin's length, the posture adapts to keep the exemplars' margins to the new door frame and
+roof and the body volumes are pushed out of them (issue 25), and the result says whether the body
+can do it at all (``Prediction.feasible``).  So a prediction and a map synthesis share one
+adaptation; what prediction adds is the layout-space weighting, ``Prediction.outside`` (for every
+layout parameter and the stature, how far outside the captured range the request is) and
+``uncertainty_m`` (the GP posterior's expected error).
 """
 
 from __future__ import annotations
