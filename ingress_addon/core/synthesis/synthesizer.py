@@ -112,7 +112,8 @@ body cannot pass or sit in that layout (the checks' penetration bound, core.revi
 ROOF_PARTS = ("roof", "roof_side", "roof_rail")
 RELEASE_MAX = 0.1
 """Seconds: a motion whose planted feet the projector had to lift (its last resort) on more frames
-than this is infeasible (the body cannot get past with the feet where the exemplars put them)."""
+than this before the second foot lands is infeasible (the body cannot get past with the feet where
+the exemplars put them; afterwards a foot lifted off the floor is one the person would put elsewhere)."""
 FOLD_RATIO = 0.6
 """A motion whose pelvis-to-neck distance falls below this share of the standing one is infeasible
 (the projector folded the spine to keep the body out; the 80 sample clips' lowest is 0.67)."""
@@ -656,7 +657,8 @@ class Synthesizer:
             p, contacts = self._project_smoothly(p, contacts)
         else:
             p, contacts = self.projector.project_contacts(p, contacts, False)
-        feasible, reason = self._feasibility(p, contacts, wanted) if self.collide else (True, "")
+        landed = int(max(kf[list(order).index(EVENTS.index(e))] for e in ("foot1_land", "foot2_land")))
+        feasible, reason = self._feasibility(p, contacts, wanted, landed) if self.collide else (True, "")
         if self.mirrored:
             p, contacts = mirror_positions(p), mirror_contacts(contacts)
         ev = {EVENTS[k]: int(f) for k, f in zip(order, kf)}
@@ -724,10 +726,11 @@ class Synthesizer:
             out += _W_KNEE[s][None, :, None] * move[:, _KEEP.index(f"thigh_{s}")][:, None, :]
         return out
 
-    def _feasible_posture(self, p: np.ndarray, contacts: Contacts, wanted: np.ndarray) -> tuple[bool, str]:
+    def _feasible_posture(self, p: np.ndarray, contacts: Contacts, wanted: np.ndarray,
+                          landed: int) -> tuple[bool, str]:
         """Out of the mock-up, but (a) only with the trunk folded as no person can (the sample clips'
         pelvis-to-neck distance stays above 0.67 of its standing one), or (b) only with planted feet
-        lifted on more than RELEASE_MAX of the motion?"""
+        lifted on more than RELEASE_MAX of the motion before the second foot lands (frame ``landed``)?"""
         last = max(p.shape[0] - 1, 1)
         rest = self.frame_target.rest
         trunk = np.linalg.norm(p[:, _I["neck"]] - p[:, _I["pelvis"]], axis=1)
@@ -741,7 +744,10 @@ class Synthesizer:
                                f"the trunk folded to {100 * ratio[f]:.0f} % of its length, {when})")
             return False, (f"the body passes only with its trunk folded to {100 * ratio[f]:.0f} % of its "
                            f"length ({when})")
-        released = np.flatnonzero(np.any(wanted & ~contacts.held(), axis=1))
+        # once both feet are in (after the second foot lands), a foot may go elsewhere than the
+        # exemplars put it: a person sitting in a lower seat moves it forward
+        getting_in = np.arange(p.shape[0]) < landed
+        released = np.flatnonzero(np.any(wanted & ~contacts.held(), axis=1) & getting_in)
         if released.size > RELEASE_MAX * self.fps:
             span = f"{100 * released[0] / last:.0f}-{100 * released[-1] / last:.0f} %"
             return False, (f"the feet cannot stay on their support: the body is kept out of the mock-up "
@@ -807,13 +813,14 @@ class Synthesizer:
             p[rows] = np.where(worse[:, None, None], before, eased)
         return p
 
-    def _feasibility(self, p: np.ndarray, contacts: Contacts, wanted: np.ndarray) -> tuple[bool, str]:
+    def _feasibility(self, p: np.ndarray, contacts: Contacts, wanted: np.ndarray,
+                     landed: int) -> tuple[bool, str]:
         """(feasible, reason): whether the projected motion is still in the mock-up somewhere, kept
         out only by folding the trunk, or only by lifting planted feet off their support (the
         projector's last resort; ``wanted`` the holds asked for)."""
         depth, f, volume, part = self.projector.deepest(p)
         if depth <= INFEASIBLE_DEPTH:
-            return self._feasible_posture(p, contacts, wanted)
+            return self._feasible_posture(p, contacts, wanted, landed)
         mm = f"{volume} {1000 * depth:.0f} mm into the {part}"
         when = f"at {100 * f / max(p.shape[0] - 1, 1):.0f} % of the motion"
         seated = bool(np.isfinite(contacts.pelvis_z[f]))
