@@ -750,8 +750,9 @@ class Synthesizer:
         released = np.flatnonzero(np.any(wanted & ~contacts.held(), axis=1) & getting_in)
         if released.size > RELEASE_MAX * self.fps:
             span = f"{100 * released[0] / last:.0f}-{100 * released[-1] / last:.0f} %"
-            return False, (f"the feet cannot stay on their support: the body is kept out of the mock-up "
-                           f"only by lifting a planted foot on {released.size} frames ({span} of the motion)")
+            return False, (f"no motion found with the planted feet on their support: the body is kept out "
+                           f"of the mock-up only by lifting a foot on {released.size} frames ({span} of the "
+                           "motion; a person might place the feet elsewhere)")
         return True, ""
 
     def _project_smoothly(self, p: np.ndarray, contacts: Contacts) -> tuple[np.ndarray, Contacts]:
