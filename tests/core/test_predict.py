@@ -119,9 +119,12 @@ def test_prediction_is_synthesis_with_the_layout_weights(captured, predictor):
 
 
 @pytest.mark.parametrize("change", [dict(d=0.70, floor_height=0.30), dict(s=0.06, seat_fore_aft=-0.05),
-                                    dict(seat_base_height=0.47, seat_inboard=0.45, d=0.9)])
+                                    dict(seat_base_height=0.47, seat_inboard=0.45, d=0.9),
+                                    dict(door_side="right", s=0.06, seat_fore_aft=-0.05)])
 def test_reused_synthesiser_for_a_new_layout_equals_a_fresh_one(captured, predictor, change):
     car = next(c.layout for c in captured if c.layout.name == "car3_sports")
+    if change.get("door_side") == "right":  # a right-door synthesiser moved to another right-door car
+        car = core_layout.with_values(car, door_side="right")
     predictor.predict(car, strategy="B_hips_first", stature=1.8, fps=20)  # prepares the synthesiser
     other = core_layout.with_values(car, **change)  # moved there by relayout, not prepared again
     reused = predictor.predict(other, strategy="B_hips_first", stature=1.8, fps=20)
