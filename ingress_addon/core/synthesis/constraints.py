@@ -68,6 +68,8 @@ BROAD_CHUNK = 8
 """Frames per chunk of the broad phase's first, coarse test."""
 RELEASE_DEPTH = 0.004
 """A foot hold is released (the last resort) only where the body is still this deep in the mock-up."""
+SOLID_DEPTH = 1.0
+"""The projector's ground reaches this far down (m)."""
 KEEP_CAP = 0.03
 """Clearances beyond this (m) are not measured exactly by ``group_clearance`` (reported as KEEP_CAP):
 the margin synthesis keeps is the exemplars' own up to this, about what people keep at a door."""
@@ -188,6 +190,12 @@ class Environment:
         self.box_names = tuple(boxes)
         self.lo = np.array([boxes[n][0] for n in self.box_names])
         self.hi = np.array([boxes[n][1] for n in self.box_names])
+        # the ground and the car floor are solid all the way down: as the thin slabs of the mock-up a
+        # volume whose axis got below one would be pushed out through its underside, deeper still
+        for name, bottom in (("ground", -SOLID_DEPTH), ("car_floor", 0.0)):
+            if name in self.box_names:
+                k = self.box_names.index(name)
+                self.lo[k, 2] = min(self.lo[k, 2], bottom)
         probe = body_volumes(target.rest[None], target.stature)
         self.volume_names = tuple(c.name for c in probe)
         self.radius = np.array([c.radius for c in probe])

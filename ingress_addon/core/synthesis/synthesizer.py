@@ -384,34 +384,34 @@ def _ease_into_holds(b: np.ndarray, held: np.ndarray, joints: list[int], targets
 
 
 def _ease_jumps(p: np.ndarray, held: np.ndarray, joints: list[int], ramp: int) -> np.ndarray:
-    """At each end of each held run, the jump of the joints from the held frame to the free one
-    next to it is taken back there and given out again over ramp frames (smoothstep), in place:
-    the free joints leave their held place with no velocity jump.  Returns (F,) the frames moved."""
+    """At each end of each held run where the joints leave (or reach) their held place with a
+    velocity jump of EASE_TOL or more, they are blended from the held place into their free path
+    over ramp frames (weight of the held place 1 - smoothstep), in place: the foot sets off with no
+    velocity and catches up with its path.  Returns (F,) the frames moved."""
     idx = np.flatnonzero(held)
     n = p.shape[0]
     moved = np.zeros(n, bool)
     if idx.size == 0 or ramp < 1:
         return moved
-    d = np.arange(1, ramp + 1)
-    x = (d - 1) / ramp
-    fade = 1.0 - x * x * (3.0 - 2.0 * x)
+    x = np.arange(1, ramp + 1) / (ramp + 1)
+    stay = 1.0 - x * x * (3.0 - 2.0 * x)
     for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
         for edge, step in ((run[-1], 1), (run[0], -1)):
-            nxt, after = edge + step, edge + 2 * step
-            if not 0 <= after < n or held[nxt] or held[after]:
+            nxt, prev = edge + step, edge - step
+            if not 0 <= nxt < n or held[nxt]:
                 continue
-            # the velocity jump: where the free joints are against where their own next step and
-            # the held place put them (a foot that lifts off smoothly has none)
-            jump = p[edge, joints] - 2.0 * p[nxt, joints] + p[after, joints]
+            before = p[edge, joints] - p[prev, joints] if 0 <= prev < n else 0.0
+            jump = (p[nxt, joints] - p[edge, joints]) - before
             if np.abs(jump).max() < EASE_TOL:
                 continue
-            frames = edge + step * d
+            frames = edge + step * np.arange(1, ramp + 1)
             ok = (frames >= 0) & (frames < n)
-            frames, w = frames[ok], fade[ok]
+            frames, w = frames[ok], stay[ok]
             stop = np.flatnonzero(held[frames])
             if stop.size:  # never into the next hold
                 frames, w = frames[:stop[0]], w[:stop[0]]
-            p[frames[:, None], joints] += w[:, None, None] * jump[None]
+            anchor = p[edge, joints]
+            p[frames[:, None], joints] += w[:, None, None] * (anchor[None] - p[frames[:, None], joints])
             moved[frames] = True
     return moved
 
@@ -804,7 +804,7 @@ class Synthesizer:
         for k, s in enumerate(("l", "r")):
             on = held[:, k]
             if on.any() and not on.all():
-                moved |= _ease_jumps(p, on, _LEG[s], int(round(EASE_FEET * self.fps)))
+                moved |= _ease_jumps(p, on, _LEG[s][1:], int(round(EASE_FEET * self.fps)))  # ankle, ball
         rows = np.flatnonzero(moved)
         if rows.size:
             before = p_in[rows]
