@@ -264,8 +264,9 @@ class _KeyframeCollisions:
     def __getattr__(self, name: str) -> Any:
         return getattr(self._projector, name)
 
-    def project_contacts(self, points: Any, contacts: Any, collide: bool = True) -> Any:
-        return self._projector.project_contacts(points, contacts, False)
+    def project_contacts(self, points: Any, contacts: Any = None, collide: bool = True, *args: Any,
+                         **kwargs: Any) -> Any:
+        return self._projector.project_contacts(points, contacts, False, *args, **kwargs)
 
 
 def synthesize_point(model, point, target, layout, name: str, preview: bool = False) -> SynthesisResult:

@@ -65,8 +65,9 @@ class INGRESS_PT_synthesis(SubPanel, bpy.types.Panel):
             quick = action is not None and action.get("ingress_preview", False)
             box.label(text=f"Action: {group.last_action}" + (" (preview)" if quick else ""),
                       icon="SORTTIME" if quick else "NONE")
+        bad = group.last_message.startswith("infeasible:")  # issue 25: the layout cannot be done
         for i, line in enumerate(_wrap(group.last_message, 40)):
-            box.label(text=line, icon="INFO" if i == 0 else "BLANK1")
+            box.label(text=line, icon=("ERROR" if bad else "INFO") if i == 0 else "BLANK1")
         row = layout.row(align=True)
         row.prop(group, "bvh_path", text="")
         row.operator("ingress.export_synthesis_bvh", text="", icon="EXPORT")

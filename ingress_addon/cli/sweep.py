@@ -20,6 +20,7 @@ core.limits.SWEEP_CONFIRM designs runs only with --yes.  Folder layout: core/rev
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -49,6 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--base",
         default="car1_small_wagon",
         help="layout preset the grid varies, or a JSON layout file (default car1_small_wagon)",
+    )
+    parser.add_argument(
+        "--door-side",
+        choices=("left", "right"),
+        default=None,
+        help="put the base layout's door on this side (a right door is the mirror image of a left one)",
     )
     parser.add_argument(
         "--grid",
@@ -120,6 +127,8 @@ def _spec(args: argparse.Namespace, strategies: list[str]) -> core_sweep.SweepSp
             base = core_layout.preset(args.base)
         except core_layout.LayoutError as exc:
             raise CliError(f"--base: {exc}") from None
+    if getattr(args, "door_side", None):
+        base = dataclasses.replace(base, door_side=args.door_side)
     grid: dict[str, list[float]] = {}
     for item in args.grid:
         name, sep, values = item.partition("=")

@@ -119,9 +119,12 @@ def test_prediction_is_synthesis_with_the_layout_weights(captured, predictor):
 
 
 @pytest.mark.parametrize("change", [dict(d=0.70, floor_height=0.30), dict(s=0.06, seat_fore_aft=-0.05),
-                                    dict(seat_base_height=0.47, seat_inboard=0.45, d=0.9)])
+                                    dict(seat_base_height=0.47, seat_inboard=0.45, d=0.9),
+                                    dict(door_side="right", s=0.06, seat_fore_aft=-0.05)])
 def test_reused_synthesiser_for_a_new_layout_equals_a_fresh_one(captured, predictor, change):
     car = next(c.layout for c in captured if c.layout.name == "car3_sports")
+    if change.get("door_side") == "right":  # a right-door synthesiser moved to another right-door car
+        car = core_layout.with_values(car, door_side="right")
     predictor.predict(car, strategy="B_hips_first", stature=1.8, fps=20)  # prepares the synthesiser
     other = core_layout.with_values(car, **change)  # moved there by relayout, not prepared again
     reused = predictor.predict(other, strategy="B_hips_first", stature=1.8, fps=20)
@@ -229,3 +232,69 @@ def test_presets_agree_with_the_captured_layouts():
         for key, value in side.items():
             assert preset[key] == (pytest.approx(value) if isinstance(value, float) else value), (
                 f"{path}: {key} {value} differs from preset {side['name']}: {preset[key]}")
+
+
+def test_right_door_prediction_and_sweep_row_mirror_the_left(predictor):
+    """Prediction for a right-door car is the mirror image of the same request with the door on the
+    left (within 1 mm on every joint and frame), and the sweep's row gives the same clearances."""
+    from dataclasses import replace
+
+    from ingress_addon.core.review import sweep as core_sweep
+    from ingress_addon.core.synthesis.synthesizer import mirror_positions
+
+    left = core_layout.preset("car3_sports")
+    right = replace(left, door_side="right")
+    for strategy, stature in (("A_head_first", 1.62), ("B_hips_first", 1.86)):
+        a = predictor.predict(left, strategy=strategy, stature=stature, fps=20.0)
+        b = predictor.predict(right, strategy=strategy, stature=stature, fps=20.0)
+        assert np.linalg.norm(mirror_positions(b.positions) - a.positions, axis=-1).max() < 1e-3
+        rows = [core_sweep.evaluate(predictor, core_sweep.Design(0, lay, strategy, stature))
+                for lay in (left, right)]
+        for col in ("min_clearance_m", "head_clearance_m", "peak_trunk_flexion_deg"):
+            assert abs(rows[0][col] - rows[1][col]) < 1e-3 * (1 if col.endswith("_m") else 1000), col
+        assert rows[0]["feasible"] == rows[1]["feasible"] == int(a.feasible)
+
+
+def test_an_impossible_design_is_marked_in_the_row_and_the_heat_map(predictor):
+    """A roof 0.63 m over the cushion for a 1.95 m man: the sweep row says infeasible with the reason,
+    and the heat map crosses that cell (its pixels differ from the same field without the mark)."""
+    from dataclasses import replace
+
+    from ingress_addon.core.plot.heatmap import HeatGrid
+    from ingress_addon.core.review import sweep as core_sweep
+
+    low = replace(core_layout.preset("car1_small_wagon"), name="too low", d=0.75, headliner=0.0)
+    row = core_sweep.evaluate(predictor, core_sweep.Design(0, low, "A_head_first", 1.95))
+    assert row["feasible"] == 0 and "cannot fit under the roof" in row["infeasible_reason"]
+    assert core_sweep.format_row(row)[core_sweep.COLUMNS.index("feasible")] == "0"
+    grids = [HeatGrid("head_clearance_m", "d", "s", [0.75, 0.85], [0.0, 0.1]) for _ in range(2)]
+    for k, g in enumerate(grids):
+        g.add(0.75, 0.0, row["head_clearance_m"], feasible=k == 1)
+        for d, s in ((0.85, 0.0), (0.75, 0.1), (0.85, 0.1)):
+            g.add(d, s, 0.02)
+    marked, plain = (g.render(margin=0.02) for g in grids)
+    assert grids[0].infeasible[0, 0] and not grids[1].infeasible.any()
+    assert np.abs(marked - plain).max() > 0.5
+
+
+def test_an_impossible_design_review_says_so_first(tmp_path):
+    """The review of an infeasible design (a 1.95 m man under a roof 0.63 m over the cushion) writes
+    its report with the reason first, and the BVH sidecar carries the flag."""
+    import json
+    from dataclasses import replace
+
+    from ingress_addon.core.review import sweep as core_sweep
+
+    lib = core_predict.Library.from_captured(core_predict.load_captured(
+        sorted(os.path.join(ROOT, "sample_data", "clips", f) for f in os.listdir(
+            os.path.join(ROOT, "sample_data", "clips")) if f.endswith(".bvh") and "A_head_first" in f)[::4]))
+    low = replace(core_layout.preset("car1_small_wagon"), name="too low", d=0.75, headliner=0.0)
+    spec = core_sweep.SweepSpec(base=low, strategies=["A_head_first"], statures=[1.95])
+    out = str(tmp_path / "sw")
+    core_sweep.plan(spec, lib, out)
+    predictor = core_sweep.load_predictor(core_sweep.predictor_path(out))
+    paths = core_sweep.review(spec, predictor, out, 0, fps=15.0)
+    html = open(os.path.join(paths["report"], "index.html"), encoding="utf-8").read()
+    assert "INFEASIBLE: the head cannot fit under the roof" in html
+    side = json.load(open(os.path.splitext(paths["bvh"])[0] + ".json", encoding="utf-8"))
+    assert side["feasible"] is False and "roof" in side["infeasible_reason"]

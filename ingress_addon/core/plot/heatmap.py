@@ -57,12 +57,16 @@ class HeatGrid:
         self.pv = np.asarray(p_values, float)
         self.qv = np.asarray(q_values, float)
         self.field = np.full((self.qv.size, self.pv.size), np.inf)
+        self.infeasible = np.zeros((self.qv.size, self.pv.size), bool)
+        """Cells where some design cannot be done at all (drawn crossed: its value is no margin)."""
 
-    def add(self, p: float, q: float, value: float) -> None:
+    def add(self, p: float, q: float, value: float, feasible: bool = True) -> None:
         i = int(np.argmin(np.abs(self.pv - p)))
         j = int(np.argmin(np.abs(self.qv - q)))
         if value < self.field[j, i]:
             self.field[j, i] = value
+        if not feasible:
+            self.infeasible[j, i] = True
 
     def render(self, margin: float | None = None, cell: int = 0) -> np.ndarray:
         """(H, W, 4) float image, row 0 at the bottom (map_raster's convention)."""
@@ -99,6 +103,7 @@ class HeatGrid:
             edge[1:, :] |= s[1:, :] != s[:-1, :]
             area = img[pad_b : pad_b + plot_h, pad_l : pad_l + plot_w, :3]
             area[edge] = 0.0
+        self._cross_infeasible(img[pad_b : pad_b + plot_h, pad_l : pad_l + plot_w, :3])
         black = (0.0, 0.0, 0.0)
         # frame
         img[pad_b - 1, pad_l - 1 : pad_l + plot_w + 1, :3] = black
@@ -121,6 +126,8 @@ class HeatGrid:
         title = f"{LABELS.get(self.metric, self.metric)} ({unit})"
         if margin is not None:
             title += f", LINE AT {margin * factor:g} {unit}"
+        if self.infeasible.any():
+            title += ", X INFEASIBLE"
         map_raster.draw_text(img, pad_l, h - 6, title, black, 2)
         # colour bar
         bx = pad_l + plot_w + 10
@@ -129,6 +136,30 @@ class HeatGrid:
         map_raster.draw_text(img, bx + bar + 3, pad_b + 4, f"{vmin * factor:.0f}", black)
         map_raster.draw_text(img, bx + bar + 3, pad_b + plot_h, f"{vmax * factor:.0f}", black)
         return img
+
+    def _cross_infeasible(self, area: np.ndarray) -> None:
+        """A black X over each infeasible cell: the diagonals of the part of the plot nearest its
+        grid point (the field is drawn bilinearly between grid points), inset a little."""
+        ny, nx = self.infeasible.shape
+        h, w = area.shape[:2]
+
+        def bounds(k: int, n: int, size: int) -> tuple[float, float]:
+            if n < 2:
+                return 0.0, size - 1.0
+            step = (size - 1.0) / (n - 1)
+            return max(0.0, (k - 0.5) * step), min(size - 1.0, (k + 0.5) * step)
+
+        for j, i in zip(*np.nonzero(self.infeasible)):
+            x0, x1 = bounds(int(i), nx, w)
+            y0, y1 = bounds(int(j), ny, h)
+            ix, iy = 0.15 * (x1 - x0), 0.15 * (y1 - y0)
+            x0, x1, y0, y1 = x0 + ix, x1 - ix, y0 + iy, y1 - iy
+            steps = int(max(x1 - x0, y1 - y0)) + 2
+            t = np.linspace(0.0, 1.0, steps)
+            xs = np.rint(x0 + t * (x1 - x0)).astype(int)
+            for ys in (np.rint(y0 + t * (y1 - y0)).astype(int), np.rint(y1 - t * (y1 - y0)).astype(int)):
+                for dx in (0, 1):
+                    area[ys, np.minimum(xs + dx, w - 1)] = 0.0
 
     def write_png(self, path: str, margin: float | None = None) -> None:
         map_raster.write_png(path, self.render(margin))

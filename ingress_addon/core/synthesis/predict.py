@@ -15,10 +15,12 @@ Then the blend goes through synthesis' constraint step (issue 10, core.synthesis
 these weights): every motion is retargeted to the target body and the new seat, the event times
 are blended and the motions time-normalised onto them (only motions with the blended event order
 take part), contacts are held (feet on the new floor, pelvis on the new seat), every link gets the
-target manikin's length and the body volumes are pushed out of the new door frame and roof.  So a
-prediction and a map synthesis share one adaptation; what prediction adds is the layout-space
-weighting, ``Prediction.outside`` (for every layout parameter and the stature, how far outside the
-captured range the request is) and ``uncertainty_m`` (the GP posterior's expected error).
+target manikin's length, the posture adapts to keep the exemplars' margins to the new door frame and
+roof and the body volumes are pushed out of them (issue 25), and the result says whether the body
+can do it at all (``Prediction.feasible``).  So a prediction and a map synthesis share one
+adaptation; what prediction adds is the layout-space weighting, ``Prediction.outside`` (for every
+layout parameter and the stature, how far outside the captured range the request is) and
+``uncertainty_m`` (the GP posterior's expected error).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from ..body.manikin import Manikin
 from ..body.skeleton import EVENTS, JOINTS, LINKS, Motion, positions_at
 from ..car.layout import LENGTH_FIELDS, Layout, validate
 from .constraints import Projector
-from .synthesizer import Exemplar, SynthesisError, Synthesizer
+from .synthesizer import Exemplar, SynthesisError, Synthesizer, mirror_layout
 
 DENSE_SAMPLES = 241
 """Each captured motion is resampled once onto this many points of its own normalised time."""
@@ -341,6 +343,9 @@ class Prediction:
     """Expected joint-position error of the prediction from the GP posterior (m): sqrt(3 x (posterior
     variance + cell noise)) per joint; grows with the distance from the captured layouts."""
     warnings: list[str] = field(default_factory=list)
+    feasible: bool = True
+    """False when the body cannot pass or sit in the layout (synthesis' SynthesisResult.feasible)."""
+    infeasible_reason: str = ""
 
     @property
     def positions(self) -> np.ndarray:
@@ -434,8 +439,9 @@ def relayout(synth: Synthesizer, layout: Layout) -> Synthesizer:
     if layout.forward != synth.layout.forward:
         raise PredictionError("relayout keeps the door side; prepare a new synthesiser for the other side")
     new = copy.copy(synth)
-    dz = layout.seat_height - synth.layout.seat_height
-    dxy = np.array(layout.seat_centre[:2]) - np.array(synth.layout.seat_centre[:2])
+    frame = mirror_layout(layout) if synth.mirrored else layout  # synthesis' (left-door) frame
+    dz = frame.seat_height - synth.frame_layout.seat_height
+    dxy = np.array(frame.seat_centre[:2]) - np.array(synth.frame_layout.seat_centre[:2])
     if dz != 0.0 or np.any(dxy != 0.0):
         if getattr(synth, "_seat_factors", None) is None:
             synth._seat_factors = seat_shift_weights(synth)
@@ -453,7 +459,8 @@ def relayout(synth: Synthesizer, layout: Layout) -> Synthesizer:
         new.event_velocity = synth.event_velocity + np.tile(dv, (1, 1, len(JOINTS)))
         new.seat_floor = synth.seat_floor + dz
     new.layout = layout
-    new.projector = Projector(synth.target, layout)
+    new.frame_layout = frame
+    new.projector = Projector(synth.frame_target, frame)
     return new
 
 
@@ -670,7 +677,8 @@ class Predictor:
             motion=result.motion, event_frames=dict(result.event_frames), stature=stature, target=body,
             layout=layout, weights={lib.ids[rows[i]]: float(result.weights[i]) for i in used},
             cell_weights={cells[c]: float(cw[c]) for c in range(len(cells))},
-            outside=outside, uncertainty_m=unc, warnings=list(result.warnings))
+            outside=outside, uncertainty_m=unc, warnings=list(result.warnings), feasible=result.feasible,
+            infeasible_reason=result.infeasible_reason)
         if out.extrapolating:
             out.warnings.append(f"outside the captured range: {out.summary_outside()}")
         return out

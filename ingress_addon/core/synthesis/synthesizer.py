@@ -21,13 +21,29 @@ target's length and rigid pelvis / chest shapes; see constraints.py):
    synthesised keyframe frames, piecewise linearly) and the normalised motions are blended with
    the weights: joint positions and the contact flags (feet on their support, pelvis seated).
 4. Keyframe poses (the blend at the keyframe frames, plus the first and last frame) are
-   projected: contacts held first, link lengths, body volumes out of the mock-up.
+   projected onto contacts and link lengths (not the mock-up: step 6 keeps them clear).
 5. Between keyframes the blend is deformed to meet the projected keyframe poses at both ends,
    with its start velocity continuing the previous segment (a cubic Hermite displacement per
    segment).  Deforming each exemplar's segment and then blending gives the same result because
    the deformation is linear in the segment and the weights sum to 1; doing it once on the blend
-   keeps the blend and deformation cheap (the collision passes of step 6 dominate).
-6. The whole motion is projected again (contacts per frame, lengths, collisions).
+   keeps the blend and deformation cheap (the collision passes of step 7 dominate).
+6. Adaptation the way people adapt (issue 25, ``Synthesizer._keep_margins``): every exemplar's own
+   clearance to the obstacles of its own car (head, upper trunk, each thigh/shank, each foot;
+   capped at constraints.KEEP_CAP) is blended like its joints; where the motion comes closer than
+   that, the posture changes by the missing margin along the direction away from the obstacle -
+   the head by neck flexion first, then trunk flexion, then a lower pelvis (Causse et al. 2012);
+   the upper trunk by a lean; a knee or a free foot lifted over the sill - spread over the
+   neighbouring frames (running maximum, at most KEEP_SPEED, Gaussian of KEEP_SIGMA).
+7. The whole motion is projected (contacts per frame, lengths, collisions), the projection's
+   correction is spread over the neighbouring frames the same way and the motion projected again
+   (the exact projection is the last guard); a foot's jump where its hold ends is eased out.
+8. Feasibility: a volume still more than INFEASIBLE_DEPTH in the mock-up makes the result
+   ``feasible = False`` with the reason (the head under the roof with the pelvis on the seat, a
+   foot over the sill, or where the body is stuck), also as a warning.
+
+A right-hand door is synthesised as the mirror image of the same request for the car with the
+door on the left (target, layout and exemplars mirrored in; the result mirrored out), so the two
+are exact mirror images (x negated, left and right joints swapped).
 """
 
 from __future__ import annotations
@@ -37,7 +53,7 @@ import json
 import math
 import os
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -48,7 +64,7 @@ from ..body.skeleton import EVENTS, JOINTS, Motion
 from ..car import layout as core_layout
 from ..car.layout import Layout
 from ..car.mockup import build_parts
-from .constraints import MARGIN, Contacts, Projector
+from .constraints import KEEP_CAP, KEEP_GROUPS, MARGIN, Contacts, Projector
 
 CONTACT_TOL = 0.003
 """A sole point (ball or ankle) within this of its standing height above the support is on it."""
@@ -65,6 +81,76 @@ _NPOS = len(JOINTS) * 3
 _FLAGS = ("toe_l", "flat_l", "toe_r", "flat_r", "seated", "lift_l", "lift_r")
 _MIRROR = [_I[j.replace("_l", "_R").replace("_r", "_l").replace("_R", "_r")] if j[-2:] in ("_l", "_r")
            else _I[j] for j in JOINTS]
+_FLAG_MIRROR = [2, 3, 0, 1, 4, 6, 5]
+"""Contact channels of the mirror image: the left foot's become the right foot's."""
+_KEEP = tuple(KEEP_GROUPS)
+_KEEP_MIRROR = [_KEEP.index(g.replace("_l", "_R").replace("_r", "_l").replace("_R", "_r")) for g in _KEEP]
+
+KEEP_TOL = 0.0005
+"""A blend closer to an obstacle than its exemplars were by less than this (m) is left alone (so a
+training motion at its own weight, in its own car, comes back unchanged)."""
+KEEP_SIGMA = 0.1
+"""Seconds: the posture adaptation and the projector's correction are spread over the frames around
+where they are needed with a Gaussian of this width (after a running maximum over 2 sigma, so the
+peak is kept): a person ducks over a few tenths of a second, not in one frame."""
+KEEP_SPEED = 0.15
+"""m/s: the adaptation (and the spread correction) grows and fades at most this fast, so a large
+missing margin starts to be made up earlier (a person sees the rail coming and ducks in time)."""
+KEEP_PASSES = 2
+"""Adaptation passes (each measures the clearance the previous one reached after the lengths pass)."""
+NECK_DROP = 0.03
+"""Metres of head movement taken by neck and head flexion alone before the trunk joins in (Causse
+et al. 2012: under a lower roof people bend the neck first, then the trunk, then lower the pelvis)."""
+NECK_SHARE = 0.6
+"""Until NECK_DROP is reached, this share of the head's move is the neck's, the rest the trunk's
+(all of it in the neck would bend it faster than people do)."""
+TRUNK_DROP = 0.20
+"""Metres of head movement taken by trunk flexion (about the pelvis) before the pelvis is lowered."""
+INFEASIBLE_DEPTH = 0.005
+"""A synthesised motion still this deep (m) in the mock-up after the projection is infeasible: the
+body cannot pass or sit in that layout (the checks' penetration bound, core.review.checks)."""
+ROOF_PARTS = ("roof", "roof_side", "roof_rail")
+RELEASE_MAX = 0.1
+"""Seconds: a motion whose planted feet the projector had to lift (its last resort) on more frames
+than this before the second foot lands is infeasible (the body cannot get past with the feet where
+the exemplars put them; afterwards a foot lifted off the floor is one the person would put elsewhere)."""
+FOLD_RATIO = 0.6
+"""A motion whose pelvis-to-neck distance falls below this share of the standing one is infeasible
+(the projector folded the spine to keep the body out; the 80 sample clips' lowest is 0.67)."""
+SPREAD_TOL = 1e-4
+"""Frames whose spread correction is below this (m) keep the first projection's result."""
+EASE_TOL = 0.005
+"""A foot's frame-to-frame velocity jump (m) at a hold's end below this is a foot lifting off (no ease)."""
+EASE_FEET = 0.25
+"""Seconds over which a foot's jump away from its held place is eased out after the projection."""
+ESTIMATE_PASSES = 3
+"""Collision passes of the first projection, whose correction is only spread in time (the exact
+projection that follows has the full budget), and of the one after easing the feet (small moves)."""
+
+
+def mirror_positions(p: np.ndarray) -> np.ndarray:
+    """(..., joints, 3) the mirror image in the door's plane of symmetry: x negated, left and right
+    joints swapped (a right-hand door's motion is the mirror of a left-hand door's)."""
+    out = np.array(p, dtype=float)[..., _MIRROR, :]
+    out[..., 0] *= -1.0
+    return out
+
+
+def mirror_layout(layout: Layout) -> Layout:
+    """The same car with the door on the other side (the mock-up is mirrored in x)."""
+    return replace(layout, door_side="left" if layout.door_side == "right" else "right")
+
+
+def mirror_manikin(target: Manikin) -> Manikin:
+    """The target's mirror image (its left and right links swapped)."""
+    return Manikin(mirror_positions(target.rest), target.stature, target.sex, target.percentile, target.name)
+
+
+def mirror_contacts(c: Contacts) -> Contacts:
+    toe, ank = c.toe[:, ::-1].copy(), c.ankle[:, ::-1].copy()
+    toe[..., 0] *= -1.0
+    ank[..., 0] *= -1.0
+    return Contacts(toe, ank, c.pelvis_z.copy())
 
 
 class SynthesisError(ValueError):
@@ -179,6 +265,10 @@ class SynthesisResult:
     variance: float | None = None
     """The map's predictive variance at the point (synthesize_at), None for given weights."""
     contacts: Contacts | None = None
+    feasible: bool = True
+    """False when the body cannot pass or sit in the layout: after the projection a volume is still
+    more than INFEASIBLE_DEPTH in the mock-up (``infeasible_reason`` says where)."""
+    infeasible_reason: str = ""
 
 
 # --------------------------------------------------------------------------------------------
@@ -189,6 +279,18 @@ class SynthesisResult:
 def _seat_box(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
     part = next(p for p in build_parts(layout) if p.name == "seat_cushion")
     return part.lower, part.upper
+
+
+def own_projector(ex: Exemplar) -> Projector:
+    """A projector of the exemplar's own person in its own car (its contacts and margins are read there)."""
+    return Projector(ex.manikin(), ex.layout)
+
+
+def own_margins(ex: Exemplar, projector: Projector | None = None) -> np.ndarray:
+    """(F, KEEP_GROUPS) the clearance each kept body part had to the obstacles of its own car (m,
+    capped at KEEP_CAP): the margin that person kept at each moment."""
+    proj = projector if projector is not None else own_projector(ex)
+    return proj.group_clearance(ex.positions)[0]
 
 
 def contact_flags(ex: Exemplar, projector: Projector | None = None) -> np.ndarray:
@@ -281,6 +383,39 @@ def _ease_into_holds(b: np.ndarray, held: np.ndarray, joints: list[int], targets
     b[:, joints] += out
 
 
+def _ease_jumps(p: np.ndarray, held: np.ndarray, joints: list[int], ramp: int) -> np.ndarray:
+    """At each end of each held run where the joints leave (or reach) their held place with a
+    velocity jump of EASE_TOL or more, they are blended from the held place into their free path
+    over ramp frames (weight of the held place 1 - smoothstep), in place: the foot sets off with no
+    velocity and catches up with its path.  Returns (F,) the frames moved."""
+    idx = np.flatnonzero(held)
+    n = p.shape[0]
+    moved = np.zeros(n, bool)
+    if idx.size == 0 or ramp < 1:
+        return moved
+    x = np.arange(1, ramp + 1) / (ramp + 1)
+    stay = 1.0 - x * x * (3.0 - 2.0 * x)
+    for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
+        for edge, step in ((run[-1], 1), (run[0], -1)):
+            nxt, prev = edge + step, edge - step
+            if not 0 <= nxt < n or held[nxt]:
+                continue
+            before = p[edge, joints] - p[prev, joints] if 0 <= prev < n else 0.0
+            jump = (p[nxt, joints] - p[edge, joints]) - before
+            if np.abs(jump).max() < EASE_TOL:
+                continue
+            frames = edge + step * np.arange(1, ramp + 1)
+            ok = (frames >= 0) & (frames < n)
+            frames, w = frames[ok], stay[ok]
+            stop = np.flatnonzero(held[frames])
+            if stop.size:  # never into the next hold
+                frames, w = frames[:stop[0]], w[:stop[0]]
+            anchor = p[edge, joints]
+            p[frames[:, None], joints] += w[:, None, None] * (anchor[None] - p[frames[:, None], joints])
+            moved[frames] = True
+    return moved
+
+
 SLIDE_RADIUS = 0.004
 """A held ball of the foot stays within this of its mean place over the held run (so it slides at
 most twice this, inside the 10 mm bound; a blend of planted feet that drift apart would slide)."""
@@ -302,6 +437,90 @@ def _hold_runs(points: np.ndarray, held: np.ndarray) -> np.ndarray:
     return out
 
 
+def _joint_weights(weights: dict[str, float]) -> np.ndarray:
+    out = np.zeros(len(JOINTS))
+    for j, w in weights.items():
+        out[_I[j]] = w
+    return out
+
+
+_ARMS = ("shoulder", "elbow", "wrist")
+_W_NECK = _joint_weights({"head": 1.0, "head_top": 1.0})[None, :, None]
+_W_TRUNK = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 0.85, "chest": 0.6, "spine": 0.3,
+                           **{f"{a}_{s}": 0.7 for a in _ARMS for s in "lr"}})[None, :, None]
+_W_BODY = _joint_weights({j: 1.0 for j in JOINTS if j.split("_")[0] not in ("knee", "ankle", "toe")}
+                         )[None, :, None]
+_W_LEAN = _joint_weights({"head": 1.0, "head_top": 1.0, "neck": 1.0, "chest": 1.0, "spine": 0.5,
+                          **{f"{a}_{s}": 1.0 for a in _ARMS for s in "lr"}})
+_W_FOOT = {s: _joint_weights({f"toe_{s}": 1.0, f"ankle_{s}": 1.0, f"knee_{s}": 0.5}) for s in "lr"}
+_W_KNEE = {s: _joint_weights({f"knee_{s}": 1.5, f"ankle_{s}": 0.5, f"toe_{s}": 0.5}) for s in "lr"}
+"""How much of a kept part's move each joint takes (the rest of the posture is kept by the
+lengths pass, so a head moved more than the chest is a flexed neck, etc.)."""
+
+
+_LEG = {s: [_I[f"{j}_{s}"] for j in ("knee", "ankle", "toe")] for s in "lr"}
+
+
+def _distance_to(mask: np.ndarray) -> np.ndarray:
+    """(F,) frames from each frame to the nearest frame where mask is set (mask must be set somewhere)."""
+    idx = np.flatnonzero(mask)
+    frames = np.arange(mask.size)
+    k = np.clip(np.searchsorted(idx, frames), 1, idx.size - 1) if idx.size > 1 else np.zeros(mask.size, int)
+    near = np.abs(frames - idx[k])
+    if idx.size > 1:
+        near = np.minimum(near, np.abs(frames - idx[k - 1]))
+    return near.astype(float)
+
+
+def _gauss_kernel(sigma: float) -> np.ndarray:
+    r = max(1, int(math.ceil(3.0 * sigma)))
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    return k / k.sum()
+
+
+def _smooth(v: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing along axis 0 (edges padded with their value); sigma in frames."""
+    if sigma < 0.5 or v.shape[0] < 2:
+        return v
+    k = _gauss_kernel(sigma)
+    r = k.size // 2
+    pad = np.concatenate([np.repeat(v[:1], r, axis=0), v, np.repeat(v[-1:], r, axis=0)])
+    win = np.lib.stride_tricks.sliding_window_view(pad, k.size, axis=0)
+    return win @ k
+
+
+def _cone(v: np.ndarray, step: float) -> np.ndarray:
+    """The smallest function >= v (F, n), v >= 0, that changes by at most ``step`` per frame."""
+    k = step * np.arange(v.shape[0], dtype=float)[:, None]
+    fwd = np.maximum.accumulate(v + k, axis=0) - k
+    back = (np.maximum.accumulate((v + k[::-1])[::-1], axis=0))[::-1] - k[::-1]
+    return np.maximum(fwd, back)
+
+
+def _envelope(v: np.ndarray, sigma: float, step: float = np.inf) -> np.ndarray:
+    """v (F, ...) spread over its neighbouring frames without losing its peaks: the running maximum
+    of the positive parts and minimum of the negative ones over 2 sigma either side, rising and
+    falling by at most ``step`` a frame, then a Gaussian of sigma.  Zero far from where v is non-zero."""
+    if sigma < 0.5 or v.shape[0] < 2:
+        return v
+    flat = v.reshape(v.shape[0], -1)
+    cols = np.flatnonzero(np.any(flat != 0.0, axis=0))
+    if cols.size < flat.shape[1]:  # only the channels that move
+        out = np.zeros_like(flat)
+        if cols.size:
+            out[:, cols] = _envelope(flat[:, cols], sigma, step)
+        return out.reshape(v.shape)
+    r = max(1, int(math.ceil(2.0 * sigma)))
+    pos, neg = np.maximum(flat, 0.0), -np.minimum(flat, 0.0)
+    zeros = np.zeros((r, flat.shape[1]))
+    hi = np.lib.stride_tricks.sliding_window_view(np.concatenate([zeros, pos, zeros]), 2 * r + 1, axis=0)
+    lo = np.lib.stride_tricks.sliding_window_view(np.concatenate([zeros, neg, zeros]), 2 * r + 1, axis=0)
+    hi, lo = hi.max(axis=-1), lo.max(axis=-1)
+    if np.isfinite(step):
+        hi, lo = _cone(hi, step), _cone(lo, step)
+    return _smooth(hi - lo, sigma).reshape(v.shape)
+
+
 class Synthesizer:
     """Exemplars prepared for one target and layout; ``synthesize(weights)`` is the fast part."""
 
@@ -314,18 +533,28 @@ class Synthesizer:
         self.exemplars = list(exemplars)
         self.target = target
         self.layout = core_layout.validate(layout)
+        self.mirrored = self.layout.door_side == "right"
+        """A right-hand door is synthesised as the mirror image of the same car with a left-hand door
+        (request mirrored in, result mirrored out), so the two are exact mirror images."""
+        self.frame_layout = mirror_layout(self.layout) if self.mirrored else self.layout
+        self.frame_target = mirror_manikin(target) if self.mirrored else target
         self.fps = float(fps) if fps else float(np.median([e.fps for e in exemplars]))
-        self.projector = Projector(target, self.layout)
+        self.projector = Projector(self.frame_target, self.frame_layout)
+        """The projector of the (left-door) frame synthesis works in."""
         self.ramp = int(round(HOLD_RAMP * self.fps))
         self.collide = collide
         """False: lengths and contacts only (what a training motion must reproduce exactly)."""
         n = len(exemplars)
         fmax = max(e.frames for e in exemplars)
-        data = np.empty((n, fmax, _NPOS + len(_FLAGS)))
+        data = np.empty((n, fmax, _NPOS + len(_FLAGS) + len(_KEEP)))
         vel = np.empty((n, len(EVENTS), _NPOS))
         for i, ex in enumerate(exemplars):
-            pos = retarget(ex, target, self.layout, self.projector).reshape(ex.frames, _NPOS)
-            block = np.concatenate([pos, contact_flags(ex)], axis=1)
+            pos = retarget(ex, self.frame_target, self.frame_layout, self.projector).reshape(ex.frames, _NPOS)
+            own = own_projector(ex)
+            flags, margins = contact_flags(ex, own), own_margins(ex, own)
+            if ex.layout.forward != self.frame_layout.forward:  # mirrored in: left is right
+                flags, margins = flags[:, _FLAG_MIRROR], margins[:, _KEEP_MIRROR]
+            block = np.concatenate([pos, flags, margins], axis=1)
             data[i, :ex.frames] = block
             data[i, ex.frames:] = block[-1]
             ev = np.array([ex.events[k] for k in EVENTS])
@@ -341,7 +570,9 @@ class Synthesizer:
         self.times = self.event_frames / self.last[:, None]
         self.durations = np.array([(e.frames - 1) / e.fps for e in exemplars])
         self.ids = [e.motion_id for e in exemplars]
-        self.seat_floor = self.layout.seat_height + RATIOS["r_pelvis"] * target.stature + MARGIN
+        self.seat_floor = self.frame_layout.seat_height + RATIOS["r_pelvis"] * target.stature + MARGIN
+        self.sigma = KEEP_SIGMA * self.fps
+        """Frames: the width of the time smoothing of the adaptation and of the projector's correction."""
         """A held seated pelvis is never lower than its buttocks volume resting on the cushion."""
 
     # ------------------------------------------------------------------ order rule
@@ -406,20 +637,204 @@ class Synthesizer:
         blend = (np.einsum("pn,pnd->nd", w[:, None] * (1.0 - fr), self.data[rows, f0])
                  + np.einsum("pn,pnd->nd", w[:, None] * fr, self.data[rows, f0 + 1]))
         b = blend[:, :_NPOS].reshape(n, len(JOINTS), 3)
-        contacts = self._contacts(b, blend[:, _NPOS:])
+        nflag = _NPOS + len(_FLAGS)
+        contacts = self._contacts(b, blend[:, _NPOS:nflag])
+        margins = np.clip(blend[:, nflag:], 0.0, KEEP_CAP)  # the exemplars' margins, blended
 
-        # 4. keyframe poses
+        # 4. keyframe poses: kept clear by the posture adaptation of step 6 (a keyframe projected
+        #    onto the obstacle's surface here would pull its neighbours onto it too)
         keys, first = np.unique(knots.astype(int), return_index=True)
-        h = self.projector.project(b[keys], contacts.take(keys), self.collide)
+        h = self.projector.project(b[keys], contacts.take(keys), False)
         # 5. deform the blend between keyframes, cancelling the velocity jumps of the time warp
         jump = self._warp_jumps(part, w, order, knots, ex_knots)[first]
         p = b + self._displacement(keys, h - b[keys], jump, n)
-        # 6. project every frame
-        p, contacts = self.projector.project_contacts(p, contacts, self.collide)
+        # 6. adapt the posture where the blend comes closer to an obstacle than its exemplars did,
+        # 7. project every frame, spread the projector's correction over the neighbouring frames and
+        #    project again (the exact projection is the last guard)
+        wanted = contacts.held()
+        if self.collide:
+            p = self._keep_margins(p, contacts, margins)
+            p, contacts = self._project_smoothly(p, contacts)
+        else:
+            p, contacts = self.projector.project_contacts(p, contacts, False)
+        landed = int(max(kf[list(order).index(EVENTS.index(e))] for e in ("foot1_land", "foot2_land")))
+        feasible, reason = self._feasibility(p, contacts, wanted, landed) if self.collide else (True, "")
+        if self.mirrored:
+            p, contacts = mirror_positions(p), mirror_contacts(contacts)
         ev = {EVENTS[k]: int(f) for k, f in zip(order, kf)}
         taking = [self.ids[i] for i in part]
-        motion = Motion(p, self.fps, JOINTS, name, meta={"events": dict(ev), "taking_part": taking})
-        return SynthesisResult(motion, ev, s2, taking, warnings, None, contacts)
+        motion = Motion(p, self.fps, JOINTS, name, meta={"events": dict(ev), "taking_part": taking,
+                                                         "feasible": feasible})
+        if not feasible:  # first, so the sidebar and the CLI lead with it
+            warnings.insert(0, f"infeasible: {reason}")
+        return SynthesisResult(motion, ev, s2, taking, warnings, None, contacts, feasible, reason)
+
+    # ------------------------------------------------------------------ adaptation
+    def _keep_margins(self, p: np.ndarray, contacts: Contacts, margins: np.ndarray) -> np.ndarray:
+        """Where a kept body part (constraints.KEEP_GROUPS) is closer to an obstacle than the
+        exemplars were at that moment, change the posture the way people do, smoothly in time:
+
+        * head: neck and head flexion first (up to NECK_DROP of head movement), then the trunk
+          flexes about the pelvis (up to TRUNK_DROP), then the pelvis is lowered (knees bend;
+          a seated pelvis stays on the cushion, and what is still missing is left to the
+          projector, which then finds the motion infeasible rather than folding the person up);
+        * upper trunk (neck, chest, shoulders; at a pillar or under the rail): the trunk leans or
+          turns about the pelvis;
+        * a free foot: lifted (ankle and ball, the knee half) away from the sill;
+        * a thigh or shank near the sill: the knee lifts (the lower leg half), a held leg's knee
+          swivelling about the hip-ankle line.
+
+        Each moves along the direction away from the nearest obstacle by the missing margin; the
+        lengths pass of the projection turns the moves into rotations about the joints kept."""
+        # the body moved towards a held foot out of the legs' reach: eased in and out over the
+        # neighbouring frames instead of dropping back the frame the hold ends
+        reach = self.projector.reach_shift(p, contacts)
+        if np.abs(reach).max() > 1e-6:
+            p = p + _envelope(reach, self.sigma, KEEP_SPEED / self.fps)[:, None, :] * _W_BODY
+        seated = _smooth(np.isfinite(contacts.pelvis_z).astype(float), self.sigma)
+        held = _smooth(contacts.held().astype(float), self.sigma)
+        for _ in range(KEEP_PASSES):
+            q = self.projector.lengths_pass(p.copy(), contacts)
+            clear, normal = self.projector.group_clearance(q)
+            missing = margins - clear
+            missing[missing < KEEP_TOL] = 0.0
+            if not missing.any():
+                break
+            move = _envelope(missing[..., None] * normal, self.sigma, KEEP_SPEED / self.fps)  # (F, groups, 3)
+            p = p + self._posture(move, seated, held)
+        return p
+
+    def _posture(self, move: np.ndarray, seated: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """(F, joints, 3) joint moves that carry each kept part by ``move`` (F, groups, 3)."""
+        out = np.zeros((move.shape[0], len(JOINTS), 3))
+        head, lean = move[:, _KEEP.index("head")], move[:, _KEEP.index("trunk")]
+        amount = np.linalg.norm(head, axis=1)
+        unit = head / np.maximum(amount, 1e-12)[:, None]
+        # the trunk's lean carries the head too: only what it leaves is the head's own to make up
+        amount = amount - np.clip(np.sum(lean * unit, axis=1), 0.0, amount)
+        neck = np.minimum(NECK_SHARE * amount, NECK_DROP)
+        trunk = np.minimum(amount - neck, TRUNK_DROP)
+        rest = amount - neck - trunk
+        pelvis = (1.0 - seated) * rest  # a seated pelvis stays on the cushion: the rest is not made up
+        out += (neck[:, None, None] * _W_NECK + trunk[:, None, None] * _W_TRUNK
+                + pelvis[:, None, None] * _W_BODY) * unit[:, None, :]
+        out += _W_LEAN[None, :, None] * lean[:, None, :]
+        for k, s in enumerate(("l", "r")):
+            out += ((1.0 - held[:, k])[:, None, None] * _W_FOOT[s][None, :, None]
+                    * move[:, _KEEP.index(f"foot_{s}")][:, None, :])
+            # the leg over the sill: the knee lifts (a held foot's knee swivels about hip-ankle)
+            out += _W_KNEE[s][None, :, None] * move[:, _KEEP.index(f"thigh_{s}")][:, None, :]
+        return out
+
+    def _feasible_posture(self, p: np.ndarray, contacts: Contacts, wanted: np.ndarray,
+                          landed: int) -> tuple[bool, str]:
+        """Out of the mock-up, but (a) only with the trunk folded as no person can (the sample clips'
+        pelvis-to-neck distance stays above 0.67 of its standing one), or (b) only with planted feet
+        lifted on more than RELEASE_MAX of the motion before the second foot lands (frame ``landed``)?"""
+        last = max(p.shape[0] - 1, 1)
+        rest = self.frame_target.rest
+        trunk = np.linalg.norm(p[:, _I["neck"]] - p[:, _I["pelvis"]], axis=1)
+        ratio = trunk / float(np.linalg.norm(rest[_I["neck"]] - rest[_I["pelvis"]]))
+        f = int(np.argmin(ratio))
+        if ratio[f] < FOLD_RATIO:
+            when = f"at {100 * f / last:.0f} % of the motion"
+            head = self.projector.group_clearance(p[f:f + 1])[0][0, _KEEP.index("head")]
+            if np.isfinite(contacts.pelvis_z[f]) and head < 0.01:
+                return False, (f"the head cannot fit under the roof with the pelvis on the seat (only with "
+                               f"the trunk folded to {100 * ratio[f]:.0f} % of its length, {when})")
+            return False, (f"the body passes only with its trunk folded to {100 * ratio[f]:.0f} % of its "
+                           f"length ({when})")
+        # once both feet are in (after the second foot lands), a foot may go elsewhere than the
+        # exemplars put it: a person sitting in a lower seat moves it forward
+        getting_in = np.arange(p.shape[0]) < landed
+        released = np.flatnonzero(np.any(wanted & ~contacts.held(), axis=1) & getting_in)
+        if released.size > RELEASE_MAX * self.fps:
+            span = f"{100 * released[0] / last:.0f}-{100 * released[-1] / last:.0f} %"
+            return False, (f"no motion found with the planted feet on their support: the body is kept out "
+                           f"of the mock-up only by lifting a foot on {released.size} frames ({span} of the "
+                           "motion; a person might place the feet elsewhere)")
+        return True, ""
+
+    def _project_smoothly(self, p: np.ndarray, contacts: Contacts) -> tuple[np.ndarray, Contacts]:
+        """The exact projection, with its correction (what the collision passes add to the lengths
+        and contacts) first spread over the neighbouring frames: a volume pushed out in one frame
+        would otherwise make a joint jump there.  First, the leg of a held foot as the contacts and
+        the two-bone solution put it (knee included) is eased into the free frames around the hold,
+        so the leg does not jump back to the blend's knee when the hold ends."""
+        plain = self.projector.project(p, contacts, False)
+        held_now = contacts.held()
+        before = p
+        p = p.copy()
+        for k, s in enumerate(("l", "r")):
+            on = held_now[:, k]
+            if on.any() and not on.all():
+                _ease_into_holds(p, on, _LEG[s], plain[on][:, _LEG[s]], self.ramp)
+        eased = np.flatnonzero(np.any(p != before, axis=(1, 2)))  # frames are projected independently
+        if eased.size:
+            plain[eased] = self.projector.project(p[eased], contacts.take(eased), False)
+        full, held = self.projector.project_contacts(p, contacts, True, ESTIMATE_PASSES)
+        fix = full - plain
+        if np.abs(fix).max() < KEEP_TOL:
+            return self._ease_feet(full, held), held
+        spread = _envelope(fix, self.sigma, KEEP_SPEED / self.fps)
+        # a held foot is where its contact puts it: its leg's share fades in after a hold ends (and
+        # out before one starts) instead of being cut there, which would make the foot jump
+        reach = max(2.0 * self.sigma, 1.0)
+        for k, s in enumerate(("l", "r")):
+            if held_now[:, k].any():
+                ramp = np.clip(_distance_to(held_now[:, k]) / reach, 0.0, 1.0)
+                spread[:, _LEG[s]] *= (ramp * ramp * (3.0 - 2.0 * ramp))[:, None, None]
+        # elsewhere the estimate moved nothing by more than SPREAD_TOL either: it stands
+        rows = np.flatnonzero(np.abs(spread).max(axis=(1, 2)) > SPREAD_TOL)
+        again, held_again = self.projector.project_contacts((p + spread)[rows], contacts.take(rows), True)
+        full[rows] = again
+        for name in ("toe", "ankle", "pelvis_z"):
+            getattr(held, name)[rows] = getattr(held_again, name)
+        return self._ease_feet(full, held), held
+
+    def _ease_feet(self, p: np.ndarray, contacts: Contacts) -> np.ndarray:
+        """A foot leaving (or reaching) its support where the projection put the free foot away from
+        its held place (out of the ground, over the sill) would jump there: the leg's jump is eased
+        out over EASE_FEET after the hold (and before it), then lengths and contacts are
+        projected again.  Between two places clear of the mock-up the eased foot stays about clear;
+        the feasibility check measures what is left."""
+        held = contacts.held()
+        p_in, p = p, p.copy()
+        moved = np.zeros(p.shape[0], bool)
+        for k, s in enumerate(("l", "r")):
+            on = held[:, k]
+            if on.any() and not on.all():
+                moved |= _ease_jumps(p, on, _LEG[s][1:], int(round(EASE_FEET * self.fps)))  # ankle, ball
+        rows = np.flatnonzero(moved)
+        if rows.size:
+            before = p_in[rows]
+            eased = self.projector.project(p[rows], contacts.take(rows), True, ESTIMATE_PASSES)
+            # never deeper in the mock-up than without the ease (a foot eased into the ground)
+            worse = self.projector.penetration(eased) > self.projector.penetration(before) + 1e-4
+            p[rows] = np.where(worse[:, None, None], before, eased)
+        return p
+
+    def _feasibility(self, p: np.ndarray, contacts: Contacts, wanted: np.ndarray,
+                     landed: int) -> tuple[bool, str]:
+        """(feasible, reason): whether the projected motion is still in the mock-up somewhere, kept
+        out only by folding the trunk, or only by lifting planted feet off their support (the
+        projector's last resort; ``wanted`` the holds asked for)."""
+        depth, f, volume, part = self.projector.deepest(p)
+        if depth <= INFEASIBLE_DEPTH:
+            return self._feasible_posture(p, contacts, wanted, landed)
+        mm = f"{volume} {1000 * depth:.0f} mm into the {part}"
+        when = f"at {100 * f / max(p.shape[0] - 1, 1):.0f} % of the motion"
+        seated = bool(np.isfinite(contacts.pelvis_z[f]))
+        if part in ROOF_PARTS and volume in ("head", "neck", "trunk_high", "shoulders") and seated:
+            return False, f"the head cannot fit under the roof with the pelvis on the seat ({mm}, {when})"
+        leg = volume.startswith(("foot", "shank", "thigh"))
+        if part == "sill" and leg:
+            return False, f"a foot cannot clear the sill ({mm}, {when})"
+        if part in ("car_floor", "seat_cushion", "seat_back", "ground") and leg:
+            return False, f"the legs do not fit between the seat and the floor ({mm}, {when})"
+        if part in ("car_floor", "seat_cushion", "seat_back", "ground"):
+            return False, f"the body does not fit on the seat ({mm}, {when})"
+        return False, f"the body cannot pass the door ({mm}, {when})"
 
     def _warp_jumps(self, part: np.ndarray, w: np.ndarray, order: np.ndarray, knots: np.ndarray,
                     ex_knots: np.ndarray) -> np.ndarray:
@@ -435,7 +850,7 @@ class Synthesizer:
     def _contacts(self, b: np.ndarray, flags: np.ndarray) -> Contacts:
         n = b.shape[0]
         c = Contacts.free(n)
-        env, tg = self.projector.env, self.target
+        env, tg = self.projector.env, self.frame_target
         for k, s in enumerate(("l", "r")):
             held = flags[:, 2 * k] > 0.5
             if not held.any():
