@@ -9,7 +9,9 @@
 # 6. the Blender tests (tests/blender) under each bpy version.
 # Every stage runs even when an earlier test stage failed; the exit status is non-zero if any stage
 # failed, ran no test (pytest exit 5), skipped a test that is not an explicit opt-in, or timed out.
-# A test stage prints how many tests it skipped and why; an opt-in skip's reason starts with
+# A test stage prints how many tests it skipped and xfailed and why (any xfail that is not strict, has
+# run=False or is an imperative pytest.xfail() fails the stage: it could never turn red); an opt-in
+# skip's reason starts with
 # "opt-in:" (pytest marker `opt_in("ENV_VAR")`, tests/conftest.py), e.g. INGRESS_FULL_REGEN=1 runs
 # the full sample regeneration.  Knobs: INGRESS_BLENDERS="4.5" (versions to test),
 # INGRESS_STAGE_TIMEOUT=seconds (default 1800 per stage), INGRESS_VENVS=dir, INGRESS_NP2=0 (leave out
@@ -59,6 +61,10 @@ run_stage() {
       verdict="FAIL ($BAD_SKIPS skipped, not opt-in)"
       rc=1
     fi
+    if [ $rc -eq 0 ] && [ "$BAD_XFAILS" -gt 0 ]; then
+      verdict="FAIL ($BAD_XFAILS loose xfails)"
+      rc=1
+    fi
   fi
   [ $rc -eq 0 ] || FAILED=$((FAILED + 1))
   SUMMARY+=("$(printf '%-36s %-30s %5d s  %s' "$name" "$verdict" $(( $(date +%s) - start )) "$skips")")
@@ -69,7 +75,7 @@ run_stage() {
 # pytest_stage NAME PYTHON TESTDIR: a pytest run whose skips are reported and checked.
 pytest_stage() {
   local name="$1" py="$2" dir="$3"
-  IS_PYTEST=1 run_stage "$name" "$py" -m pytest "$dir" -q -rfEs "${PYTEST_ARGS[@]}"
+  IS_PYTEST=1 run_stage "$name" "$py" -m pytest "$dir" -q -rfEsxX "${PYTEST_ARGS[@]}"
 }
 
 summary() {

@@ -29,7 +29,7 @@ def test_skips_are_counted_and_only_opt_ins_pass(tmp_path):
                        'printf "%s\\n" "${SKIP_LINES[@]}"'],
         capture_output=True, text=True, check=True).stdout
     first, *lines = out.splitlines()
-    assert first == "3 skipped (1 opt-in)|2"
+    assert first == "3 skipped (1 opt-in), 0 xfailed (0 loose)|2"
     assert any("opt-in: a slow one; set INGRESS_NEVER_SET_X=1 to run it" in ln for ln in lines)
     assert any(ln.strip().startswith("2 x NOT OPT-IN: no data beside the repo") for ln in lines)
 
