@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -89,11 +88,10 @@ def test_rotation_order_and_position_channels(order):
     assert clip.rest_positions()[1] == pytest.approx([5.0, 7.0, 5.0])
 
 
-def test_fk_matches_a_per_frame_loop_and_is_fast(cmu_path):
+def test_fk_matches_a_per_frame_loop(cmu_path):
+    """Its speed is benchmarks/bench_fk.py's (results/fk.md), not a test's."""
     clip = read_bvh(cmu_path)
-    t0 = time.perf_counter()
     fast = clip.world_positions()
-    elapsed = time.perf_counter() - t0
     offsets = clip.offsets
     for f in (0, 57, 209):
         rot = {}
@@ -113,8 +111,6 @@ def test_fk_matches_a_per_frame_loop_and_is_fast(cmu_path):
                 pos[i] = pos[joint.parent] + rot[joint.parent] @ offsets[i]
                 rot[i] = rot[joint.parent] @ r
         assert np.abs(np.array([pos[i] for i in range(len(clip.joints))]) - fast[f]).max() < 1e-9
-    print(f"FK of {clip.frames} frames x {len(clip.joints)} joints: {elapsed * 1000:.1f} ms")
-    assert elapsed < 0.5
 
 
 def test_fixture_round_trip(tmp_path):
