@@ -526,9 +526,50 @@ def _curve_values(fc, frames: np.ndarray) -> np.ndarray:
     return np.array([fc.evaluate(float(f)) for f in frames])
 
 
+def _has_constraints(ob: bpy.types.Object) -> bool:
+    return any(not c.mute and c.influence > 0.0 for pb in ob.pose.bones for c in pb.constraints)
+
+
+def _evaluated_points(ob: bpy.types.Object, action: bpy.types.Action,
+                      frames: np.ndarray) -> dict[str, np.ndarray]:
+    """Blender's own pose (constraints included) under `action` at each frame; the object's action,
+    visibility and the scene's frame are put back afterwards.  Slow (one scene evaluation a frame),
+    so only for rigs whose constraints the numpy FK cannot follow."""
+    scene = next(iter(ob.users_scene), None) or bpy.context.scene
+    adt = ob.animation_data
+    old_action = adt.action if adt is not None else None
+    old_slot = getattr(adt, "action_slot", None) if adt is not None else None
+    hidden, frame, subframe = ob.hide_viewport, scene.frame_current, scene.frame_subframe
+    heads: dict[str, list] = {pb.name: [] for pb in ob.pose.bones}
+    tails: dict[str, list] = {pb.name: [] for pb in ob.pose.bones}
+    try:
+        ob.hide_viewport = False  # a viewport-disabled object is not evaluated
+        _assign_action(ob, action)
+        for f in frames:
+            whole = int(np.floor(f))
+            scene.frame_set(whole, subframe=float(f - whole))
+            for pb in ob.pose.bones:
+                heads[pb.name].append(tuple(pb.head))
+                tails[pb.name].append(tuple(pb.tail))
+    finally:
+        ob.animation_data.action = old_action
+        if old_slot is not None and hasattr(ob.animation_data, "action_slot"):
+            ob.animation_data.action_slot = old_slot
+        ob.hide_viewport = hidden
+        scene.frame_set(frame, subframe=subframe)
+    out: dict[str, np.ndarray] = {}
+    for name in heads:
+        out[name] = np.array(heads[name], dtype=float).reshape(-1, 3)
+        out[name + " (end)"] = np.array(tails[name], dtype=float).reshape(-1, 3)
+    return out
+
+
 def pose_points(ob: bpy.types.Object, action: bpy.types.Action, frames: np.ndarray) -> dict[str, np.ndarray]:
-    """Armature-space heads and tails of every bone under `action`, by numpy FK: {name: (F, 3)},
-    tails as "<bone> (end)"."""
+    """Armature-space heads and tails of every bone under `action`: {name: (F, 3)}, tails as
+    "<bone> (end)".  Numpy FK of the F-curves; a rig with active bone constraints (IK, Copy Rotation,
+    ...) is read from Blender's evaluated pose instead, so the motion is the one the viewport shows."""
+    if _has_constraints(ob):
+        return _evaluated_points(ob, action, np.asarray(frames, dtype=float))
     arm = ob.data
     curves: dict[tuple[str, str], dict[int, object]] = {}
     for fc in action_fcurves(action):

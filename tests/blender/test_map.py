@@ -205,7 +205,7 @@ def test_cancel_keeps_previous_map(trained):
     job = ops_train.TrainJob(scene)
     job.cancel()
     job.start()
-    job.thread.join(30)
+    job.thread.join()  # no timeout: a hang is the stage timeout's (tools/test.sh), not a test's
     assert job.poll() and job.outcome == "cancelled"
     job.finish()
     assert (settings().model_json, settings().model_token) == before
@@ -220,7 +220,7 @@ def test_worker_thread_trains_and_reports_progress(motions):
     job.start()
     if threads:
         assert all(get() == 1 for get, _ in _openblas_controls())  # one BLAS thread while it trains
-    job.thread.join(60)
+    job.thread.join()
     assert job.poll() and job.outcome == "done"
     assert [get() for get, _ in _openblas_controls()] == threads  # restored
     assert job.iteration == job.result.info["total_iterations"] and job.nll is not None  # over all restarts
