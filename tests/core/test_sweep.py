@@ -1,5 +1,6 @@
 """Design sweeps (review/sweep.py, plot/heatmap.py, the CLI): order, clearance, resume, merge, heat maps."""
 
+import dataclasses
 import itertools
 import os
 import subprocess
@@ -8,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from ingress_addon.core.body.skeleton import JOINTS
 from ingress_addon.core.body.volumes import clearances
 from ingress_addon.core.car import layout as core_layout
 from ingress_addon.core.review import sweep as core_sweep
@@ -62,7 +64,6 @@ def test_parse_values_and_bad_specs():
 
 
 def test_design_summary_uses_the_review_modules(library):
-    from ingress_addon.core.body.angles import joint_angles
     from ingress_addon.core.car.clearance import min_clearance
 
     design = core_sweep.Design(0, core_layout.with_values(core_layout.preset("car3_sports"), d=0.75),
@@ -77,8 +78,30 @@ def test_design_summary_uses_the_review_modules(library):
     ref = clearances(pred.positions, 1.8, pred.layout, parts=("roof_rail", "roof"), volumes=("head",))
     assert row["head_clearance_m"] == pytest.approx(min(c.min() for c in ref.values()), abs=1e-4)
     assert row["head_clearance_m"] >= row["min_clearance_m"]
-    assert row["peak_neck_flexion_deg"] == np.nanmax(joint_angles(pred.positions)["neck_flexion"])
-    assert pred.fps == core_sweep.SWEEP_FPS and row["ingress_s"] > 0.5
+    assert pred.fps == core_sweep.SWEEP_FPS
+    # ingress time: a blend of the captured motions' times (weights sum to 1, some negative) lies
+    # within [min, max] widened by the negative weights' share of the range, plus one frame
+    times = dict(zip(library.ids, library.ingress))
+    t = np.array([times[k] for k in pred.weights])
+    neg = -sum(w for w in pred.weights.values() if w < 0)
+    slack = neg * np.ptp(t) + 1.0 / pred.fps
+    assert t.min() - slack <= row["ingress_s"] <= t.max() + slack
+    # peak neck flexion on a hand-made pose: at one frame the head is bent 85 deg forward of the
+    # chest -> neck line (more than any natural frame), so the row's peak is exactly that bend
+    pos = pred.positions.copy()
+    j = {n: JOINTS.index(n) for n in ("chest", "neck", "head", "hip_l", "hip_r")}
+    k = pred.frames // 2
+    upper = pos[k, j["neck"]] - pos[k, j["chest"]]
+    upper /= np.linalg.norm(upper)
+    left = pos[k, j["hip_l"]] - pos[k, j["hip_r"]]
+    fwd = np.cross(left, [0.0, 0.0, 1.0])
+    fwd -= upper * (fwd @ upper)
+    fwd /= np.linalg.norm(fwd)
+    length = np.linalg.norm(pos[k, j["head"]] - pos[k, j["neck"]])
+    bend = np.radians(85.0)
+    pos[k, j["head"]] = pos[k, j["neck"]] + length * (np.cos(bend) * upper + np.sin(bend) * fwd)
+    bent = dataclasses.replace(pred, motion=dataclasses.replace(pred.motion, positions=pos))
+    assert core_sweep.summarise(bent)["peak_neck_flexion_deg"] == pytest.approx(85.0, abs=1e-6)
 
 
 def test_obstacle_minimum_on_few_frames_equals_every_frame(library):
