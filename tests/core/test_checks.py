@@ -62,7 +62,12 @@ def test_a_body_sunk_into_the_seat_is_reported_with_the_part():
     # the upright body over the seat, its pelvis joint on the cushion top: legs and buttocks in the seat
     p = p - p[:, JOINTS.index("pelvis")][:, None] + np.array([sx, sy, sz])
     res = checks.body_parts(p, H, layout)
-    assert not res["ok"] and res["parts"]["seat_cushion"]["min_m"] < -0.02  # (at most minus a radius)
+    # the hip line lies on the cushion's top face, so the pelvis capsule is a full radius in (a
+    # clearance is the distance to the solid, 0 on or inside it, minus the radius); the thighs pass
+    # straight through the cushion but are thinner (r_thigh 0.034 H < r_pelvis 0.045 H)
+    seat = res["parts"]["seat_cushion"]
+    assert not res["ok"] and seat["volume"] == "pelvis"
+    assert seat["min_m"] == pytest.approx(-RATIOS["r_pelvis"] * H, abs=1e-9)
     assert res["parts"]["roof"]["min_m"] > 0.0  # the head is under the roof
     msg = checks.failures({"body": res})
     assert msg and res["part"] in msg[0] and "mm into" in msg[0]
@@ -73,11 +78,21 @@ def test_headroom_counts_the_roof_over_the_seat():
     p = _standing()
     sx, sy, _ = layout.seat_centre
     p = p + np.array([sx, sy, 0.0]) - p[:, JOINTS.index("pelvis")][:, None] * np.array([1, 1, 0])
-    # standing upright under the roof, 10 cm lower than standing height: the head is in the roof panel
+    # the head sphere (volumes.py): centre 35 % of the way from the head joint (0.915 H) to the crown
+    # (1.0 H), radius r_head H; its top is where the roof's headliner is met
+    top = H * (0.915 + 0.35 * 0.085 + RATIOS["r_head"])
+    # lowered so the sphere's top is 2 cm into the panel (its centre still below): exactly -2 cm
+    res = checks.headroom(p - np.array([0.0, 0.0, top - layout.headliner_height - 0.02]), H, layout)
+    assert not res["ok"] and res["min_m"] == pytest.approx(-0.02, abs=1e-9)
+    # 10 cm lower than standing height: the sphere's centre is inside the panel, a full radius in
     res = checks.headroom(p - np.array([0.0, 0.0, 0.1]), H, layout)
-    assert not res["ok"] and res["min_m"] < -0.05
+    from ingress_addon.core.car.mockup import ROOF_THICKNESS
+
+    assert layout.headliner_height < top - 0.1 - RATIOS["r_head"] * H < layout.headliner_height + ROOF_THICKNESS
+    assert not res["ok"] and res["min_m"] == pytest.approx(-RATIOS["r_head"] * H, abs=1e-9)
+    # 50 cm lower: free, by the gap from the sphere's top to the headliner
     low = checks.headroom(p - np.array([0.0, 0.0, 0.5]), H, layout)
-    assert low["ok"] and low["min_m"] > 0.0
+    assert low["ok"] and low["min_m"] == pytest.approx(layout.headliner_height - (top - 0.5), abs=1e-9)
 
 
 def test_link_and_smoothness_checks_catch_a_jump():
