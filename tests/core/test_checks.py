@@ -88,7 +88,8 @@ def test_headroom_counts_the_roof_over_the_seat():
     res = checks.headroom(p - np.array([0.0, 0.0, 0.1]), H, layout)
     from ingress_addon.core.car.mockup import ROOF_THICKNESS
 
-    assert layout.headliner_height < top - 0.1 - RATIOS["r_head"] * H < layout.headliner_height + ROOF_THICKNESS
+    centre = top - 0.1 - RATIOS["r_head"] * H
+    assert layout.headliner_height < centre < layout.headliner_height + ROOF_THICKNESS
     assert not res["ok"] and res["min_m"] == pytest.approx(-RATIOS["r_head"] * H, abs=1e-9)
     # 50 cm lower: free, by the gap from the sphere's top to the headliner
     low = checks.headroom(p - np.array([0.0, 0.0, 0.5]), H, layout)
