@@ -217,13 +217,22 @@ def test_nan_and_bad_shapes_raise() -> None:
 
 
 def test_data_scaling_is_stored_and_undone() -> None:
-    y = _structured() * np.array([1, 10, 100, 1, 1, 1, 1, 1e-3])
+    units = np.array([1, 10, 100, 1, 1, 1, 1, 1e-3])
+    y = _structured() * units
     m = GPLVM.fit(y, scale=True, max_iters=300)
     assert np.allclose(m.scale, (y - y.mean(0)).std(0))
     assert np.allclose(m.mean, y.mean(0))
     mean, _ = m.predict(m.latent)
-    rel = np.abs(mean - y) / y.std(0)
-    assert rel.max() < 0.5  # close to the data in every column's own units
+    # scaled, the fit cannot depend on the columns' units: it is the fit of the data in one unit,
+    # converted (to 1 % of each column's spread: the optimiser's path differs by rounding only)
+    plain = GPLVM.fit(_structured(), scale=True, max_iters=300)
+    same, _ = plain.predict(plain.latent)
+    assert (np.abs(mean / units - same) / _structured().std(0)).max() < 0.01
+    # and the scaling is what makes that so: unscaled, the x100 column dominates and some other
+    # column is fitted far worse than 1 % of its spread
+    raw = GPLVM.fit(y, scale=False, max_iters=300)
+    raw_mean, _ = raw.predict(raw.latent)
+    assert (np.abs(raw_mean - y) / y.std(0)).max() > 0.05
     s = m.weights(m.latent, smoothing=True)
     assert np.allclose(s @ y, mean)
 
@@ -353,8 +362,11 @@ def test_cancel_leaves_nothing_half_done() -> None:
         model = GPLVM.fit(y, callback=stop_at_5)
     assert model is None
     assert [s[0] for s in seen] == [1, 2, 3, 4, 5]
-    assert all(np.isfinite(s[1]) for s in seen)
-    assert seen[-1][1] < seen[0][1]  # the reported objective goes down
+    # the reported objective is the optimiser's accepted iterate: a line search only accepts a
+    # decrease, so it never goes up (isfinite alone would pass on any number)
+    nll = [s[1] for s in seen]
+    assert all(b <= a for a, b in zip(nll, nll[1:])), nll
+    assert nll[-1] < nll[0]
 
     def boom(it: int, nll: float) -> bool:
         raise KeyboardInterrupt
@@ -362,8 +374,9 @@ def test_cancel_leaves_nothing_half_done() -> None:
     with pytest.raises(KeyboardInterrupt):
         GPLVM.fit(y, callback=boom)
     # a callback returning None or True does not cancel; max_iters caps the iterations
-    m = GPLVM.fit(y, callback=lambda it, nll: None, max_iters=7)
-    assert m.info["iterations"] <= 7
+    calls: list[int] = []
+    m = GPLVM.fit(y, callback=lambda it, nll: calls.append(it), max_iters=7)
+    assert 1 <= m.info["iterations"] <= 7 and max(calls) <= 7
 
 
 def test_loo_nn_errors_small_case() -> None:
