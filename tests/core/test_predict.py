@@ -111,8 +111,11 @@ def test_prediction_is_synthesis_with_the_layout_weights(captured, predictor):
     pred = predictor.predict(car, strategy="A_head_first", subject="M05", layout_weighting="nearest")
     lib = predictor.lib
     rows = [i for i in range(lib.n) if lib.labels[i] == "A_head_first" and lib.subjects[i] == "M05"]
-    w = [pred.weights.get(lib.ids[i], 0.0) for i in rows]
-    assert sorted(k for k, v in zip(rows, w) if v) == [i for i in rows if lib.layout_records[i] == car]
+    cell = [i for i in rows if lib.layout_records[i] == car]
+    assert sorted(lib.ids.index(k) for k in pred.weights) == cell
+    # "nearest" by its definition, not by the prediction's own numbers: the captured cell at this
+    # layout, its trials alike
+    w = [1.0 / len(cell) if i in cell else 0.0 for i in rows]
     ref = synthesize_weighted([predictor.exemplar(i) for i in rows], w, pred.target, car, fps=pred.fps)
     assert np.allclose(ref.motion.positions, pred.positions, atol=1e-9)
     assert ref.event_frames == pred.event_frames
@@ -162,8 +165,14 @@ def test_links_are_the_target_manikins(predictor):
 def test_map_weights_choose_the_motions(predictor):
     ids = predictor.lib.ids
     only = {i: 1.0 for i in ids if "M95" in i and "B_hips" in i}
+    assert len(only) >= 2  # else the subset check below could pass on an empty or a single choice
     pred = predictor.predict(core_layout.preset("car4_sedan"), map_weights=only, layout_weighting="none")
-    assert set(pred.weights) <= set(only)
+    assert pred.weights and set(pred.weights) <= set(only)
+    assert sum(pred.weights.values()) == pytest.approx(1.0)
+    # and the choice matters: the motions of another strategy give another motion
+    other = {i: 1.0 for i in ids if "M95" in i and "A_head" in i}
+    alt = predictor.predict(core_layout.preset("car4_sedan"), map_weights=other, layout_weighting="none")
+    assert set(alt.weights) <= set(other) and not set(alt.weights) & set(pred.weights)
 
 
 def test_bad_input_is_refused_with_a_message(captured, predictor):

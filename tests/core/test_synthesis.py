@@ -114,9 +114,19 @@ def test_order_fallback_is_reported(synth):
     res = synth.synthesize(np.ones(len(synth.exemplars)))
     t = np.array([res.event_frames[e] for e in EVENTS])
     assert res.taking_part
-    if res.warnings:
-        assert "event order" in res.warnings[0]
     assert np.all(np.isfinite(res.motion.positions)) and t.min() >= 0
+    # a hand-made pair whose blend has an order neither has: A has E1 < E2, E3 < E4; B has both
+    # swapped; 0.6 A + 0.4 B puts E2 before E1 (as B) but E3 before E4 (as A), one pair off each
+    a = np.array([0.10, 0.20, 0.30, 0.40, 0.5, 0.6, 0.7, 0.8])
+    b = np.array([0.25, 0.05, 0.45, 0.35, 0.5, 0.6, 0.7, 0.8])
+    two = type("Two", (), {"times": np.stack([a, b])})()
+    w, order, warnings = Synthesizer.order_weights(two, np.array([0.6, 0.4]))
+    assert len(warnings) == 1 and "event order" in warnings[0]
+    assert "2 motion(s)" in warnings[0] and "(1 event pair(s) swapped)" in warnings[0]
+    assert w == pytest.approx([0.6, 0.4])
+    # with A's order in the blend (0.9 A), no fallback and B (which has another order) drops out
+    w, order, warnings = Synthesizer.order_weights(two, np.array([0.9, 0.1]))
+    assert warnings == [] and w == pytest.approx([1.0, 0.0]) and list(order) == list(range(8))
 
 
 def test_reproduces_a_training_motion_at_its_own_weight(exemplars):
