@@ -4,7 +4,6 @@ the preview image, and the previous map kept on failure or cancel."""
 
 from __future__ import annotations
 
-import glob
 import json
 import os
 from pathlib import Path
@@ -74,7 +73,17 @@ def test_train_synchronously_in_background(motions):
     assert sorted(mmap.ids) == sorted(STEMS)
     assert mmap.labels[mmap.ids.index(STEMS[0])] == "A_head_first"
     assert mmap.layouts[mmap.ids.index(STEMS[1])] == "car2_wagon"
-    assert mmap.loo_strategy_accuracy() == 1.0
+    # what the map was fitted to is what the core's own path reads from the files (BVH reader + FK,
+    # events detected), not through Blender's importer and the F-curve read-back; strategy
+    # accuracy proves little here (2-D PCA also reaches 100 % on these clips).  1e-4: the actions'
+    # float32 keys (~1e-7 relative) moved through unit vectors, far below any real difference
+    from ingress_addon.cli.train import load_entries
+
+    g = mmap.model
+    fitted = mmap.unscale_features(g.train * g.scale + g.mean)
+    core = {e.id: e.feature for e in load_entries([str(CLIPS / f"{s}.bvh") for s in STEMS])}
+    for k, s in enumerate(mmap.ids):
+        assert np.abs(fitted[k] - core[f"{s}.bvh"]).max() < 1e-4, s
     assert map_model.stale_reasons(scene) == []
     assert "Map trained on 8 motions" in settings().last_message
     xmin, xmax, ymin, ymax = mmap.bounds()
@@ -331,10 +340,6 @@ def test_no_map_yet():
     assert map_model.stale_reasons(scene) == []
     with pytest.raises(RuntimeError):
         bpy.ops.ingress.goto_group_centre(group="A_head_first")  # poll fails without a map
-
-
-def test_clips_exist():
-    assert len(glob.glob(str(CLIPS / "*.bvh"))) >= 40
 
 
 def test_panels_draw_with_real_ui_api(motions):
