@@ -8,7 +8,6 @@ import os
 from pathlib import Path
 
 import bpy
-import numpy as np
 import pytest
 from _mp4 import mp4_info
 from _uilayout import draw_panel, operators, texts
@@ -118,7 +117,10 @@ def test_clip_operator_writes_an_mp4_and_leaves_the_scene_as_it_was(action, tmp_
     assert counts() == before
     # a bad path is refused and nothing is written
     rs.clip_path = str(tmp_path / "nope" / "op.mp4")
+    knobs = (rs.margin, rs.width, rs.height, rs.fps, bpy.context.scene.frame_current)
     with pytest.raises(RuntimeError, match="existing folder"):
         bpy.ops.ingress.render_review_clip()
     assert not os.path.exists(tmp_path / "nope")
-    assert np.isfinite(rs.margin)
+    # the refusal changes nothing: the settings, the frame, the data (was isfinite(margin))
+    assert (rs.margin, rs.width, rs.height, rs.fps, bpy.context.scene.frame_current) == knobs
+    assert counts() == before
