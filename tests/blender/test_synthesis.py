@@ -254,7 +254,14 @@ def test_cli_synthesize_writes_a_blend(tmp_path):
     assert len(synth) == 1 and synth[0].name.startswith("Synth")
     assert len(bpy.context.scene.timeline_markers) == 8
     assert any(o.type == "ARMATURE" for o in bpy.data.objects)
-    assert "seat_cushion" in {o.name for o in bpy.data.objects} or len(bpy.data.meshes) > 5
+    # the mock-up of the scene's layout is in the file, every part core.car.mockup makes for it
+    # (the manikin's meshes alone satisfied the old "or len(meshes) > 5")
+    from ingress_addon.blender import props
+    from ingress_addon.core.car.mockup import build_parts
+
+    names = {o.name for o in bpy.data.objects}
+    parts = [p.name for p in build_parts(props.layout_from_scene(bpy.context.scene))]
+    assert "seat_cushion" in parts and all(f"IngressMockup.{p}" in names for p in parts), sorted(names)
 
 
 def test_sidebar_ranges_are_the_limits_table():
