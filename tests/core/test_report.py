@@ -49,13 +49,24 @@ def png_pixels(data: bytes) -> np.ndarray:
 
 
 def test_summary_agrees_with_the_tables(motion):
+    """Against core.body.volumes.clearances (capsule-to-box per volume and part, not the report's
+    batched table): the closest approach, where and when, and the frames under the margin."""
+    from ingress_addon.core.body.volumes import clearances
+    from ingress_addon.core.car.clearance import canonical_positions
+
     a = analyse(motion, margin=0.03)
     s = summary(a)
-    value, volume, part, frame = a.table.worst()
-    assert s["min_clearance"] == {"mm": round(value * 1000, 2), "body_part": volume, "mock_up_part": part,
-                                  "frame": frame, "time_s": round(frame / motion.fps, 4),
-                                  "normalised_time": round(frame / (motion.frames - 1), 4)}
-    assert s["frames_below_margin"] == a.table.frames_below(0.03).size
+    obstacles = a.table.obstacle_parts()
+    ref = clearances(canonical_positions(motion.positions, motion.joints), motion.stature, motion.layout,
+                     parts=obstacles)
+    (volume, part), c = min(ref.items(), key=lambda kv: np.nanmin(kv[1]))
+    frame = int(np.nanargmin(c))
+    got = s["min_clearance"]
+    assert got["mm"] == pytest.approx(float(c[frame]) * 1000, abs=0.01)  # the summary's 0.01 mm rounding
+    assert (got["body_part"], got["mock_up_part"], got["frame"]) == (volume, part, frame)
+    assert got["time_s"] == pytest.approx(frame / motion.fps, abs=1e-4)
+    per_frame = np.nanmin(np.stack(list(ref.values())), axis=0)
+    assert s["frames_below_margin"] == int(np.sum(per_frame < 0.03))
     assert s["peak_trunk_flexion"]["deg"] == pytest.approx(np.nanmax(a.angles["trunk_flexion"]), abs=0.01)
     assert s["duration_s"] == pytest.approx((motion.frames - 1) / motion.fps, abs=1e-4)
     assert s["min_clearance_per_part"]["seat_cushion"]["support"] is True
