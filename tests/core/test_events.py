@@ -4,7 +4,8 @@ The requirement is the assertion here: over the sample clips at least 95 % of al
 frames of the sidecar (at 60 Hz; scaled for other rates, plus one frame of that rate for resampling)
 and, with the feet matched by side, at least 99 % within 5 frames.  The detector cannot promise
 "none more than 5 off": on two hips-first wagon clips the trailing foot's off (E6) comes 23-27
-frames after the truth's (benchmarks/results/events.md, worst 25-27 frames), so for every event
+frames after the truth's (27 side-matched here; benchmarks/results/events.md: worst 23-26 with the
+feet matched by rank), and the detector gives those two a confidence <= 0.5; so for every event
 the test asserts the physical bound instead: it lies inside its foot's swing (off before the
 truth's landing, landing after the truth's off), i.e. the phase of the motion is right.
 """
