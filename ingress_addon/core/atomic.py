@@ -9,6 +9,7 @@ JSON sidecar, the model it reads).  Every writer in the add-on goes through here
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import uuid
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -89,6 +90,9 @@ def write_all(targets: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
     and its picture).  All are written to temporary files first; only then are they renamed into
     place, and should a rename fail the files already replaced are put back."""
     paths = [os.path.abspath(os.fspath(p)) for p, _ in targets]
+    for path, (given, _) in zip(paths, targets):
+        if os.path.isdir(path):  # a folder is never replaced by a file (nor moved aside for one)
+            raise OSError(errno.EISDIR, "cannot write it (a folder has that name)", os.fspath(given))
     temps: list[str] = []
     backups: list[tuple[str, str]] = []
     try:
@@ -106,7 +110,11 @@ def write_all(targets: Sequence[tuple[str | os.PathLike, bytes]]) -> None:
             for path in paths:
                 if os.path.exists(path):
                     backup = temp_beside(path, ".old")
-                    os.replace(path, backup)
+                    try:
+                        os.replace(path, backup)
+                    except OSError as exc:  # the reserved name must not stay beside the user's file
+                        _unlink_quietly(backup)
+                        raise as_target_error(exc, path) from None
                     backups.append((path, backup))
         try:
             for path, tmp in zip(paths, temps):

@@ -178,6 +178,18 @@ def test_export_bvh_to_a_missing_folder_writes_nothing(trained_scene, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_export_bvh_that_fails_leaves_the_old_file_whole(trained_scene, tmp_path):
+    """The BVH and its sidecar are one atomic pair: when the sidecar cannot be written (its name is
+    taken by a folder), the BVH already there is left byte for byte and no temporary file stays."""
+    old = tmp_path / "mine.bvh"
+    old.write_bytes(b"HIERARCHY\nmy own file\n")
+    (tmp_path / "mine.json").mkdir()
+    with pytest.raises(RuntimeError, match="a folder has that name.*mine.json"):
+        bpy.ops.ingress.export_synthesis_bvh(filepath=str(old))
+    assert old.read_bytes() == b"HIERARCHY\nmy own file\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.bvh", "mine.json"]
+
+
 def test_export_bvh_needs_a_map():
     assert bpy.ops.ingress.export_synthesis_bvh.poll() is False
 
