@@ -367,9 +367,10 @@ def _lateral_travel(positions: np.ndarray) -> float:
 
 
 @pytest.mark.parametrize("strategy", ["A_head_first", "B_hips_first"])
-@pytest.mark.xfail(strict=True, run=False, reason=(
+@pytest.mark.opt_in("INGRESS_FULL_REGEN", reason="it regenerates 2 x 6 clips (minutes on 2 shared cores)")
+@pytest.mark.xfail(strict=True, reason=(
     "NOT MET by generator v2: M50 t0 on car1 / car1 with a 0.25 m sill has no draw passing every "
-    "check within 6 draws (run=False: it regenerates 2 x 6 clips)"))
+    "check within 6 draws"))
 def test_wider_sill_more_lateral_pelvis_travel(strategy):
     """The same subject, strategy and trial on car1 (0.12 m sill) and on car1 with a 0.25 m sill: the
     pelvis travels further across the car (y), as Causse et al. (2012) report for wider sills.  As in a

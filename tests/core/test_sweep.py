@@ -86,8 +86,8 @@ def test_design_summary_uses_the_review_modules(library):
     neg = -sum(w for w in pred.weights.values() if w < 0)
     slack = neg * np.ptp(t) + 1.0 / pred.fps
     assert t.min() - slack <= row["ingress_s"] <= t.max() + slack
-    # peak neck flexion on a hand-made pose: at one frame the head is bent 85 deg forward of the
-    # chest -> neck line (more than any natural frame), so the row's peak is exactly that bend
+    # peak neck flexion on a hand-made pose: at one frame the head is bent 15 deg further forward of
+    # the chest -> neck line than any frame of the motion, so the row's peak is exactly that bend
     pos = pred.positions.copy()
     j = {n: JOINTS.index(n) for n in ("chest", "neck", "head", "hip_l", "hip_r")}
     k = pred.frames // 2
@@ -98,10 +98,11 @@ def test_design_summary_uses_the_review_modules(library):
     fwd -= upper * (fwd @ upper)
     fwd /= np.linalg.norm(fwd)
     length = np.linalg.norm(pos[k, j["head"]] - pos[k, j["neck"]])
-    bend = np.radians(85.0)
+    bend_deg = min(row["peak_neck_flexion_deg"] + 15.0, 170.0)
+    bend = np.radians(bend_deg)
     pos[k, j["head"]] = pos[k, j["neck"]] + length * (np.cos(bend) * upper + np.sin(bend) * fwd)
     bent = dataclasses.replace(pred, motion=dataclasses.replace(pred.motion, positions=pos))
-    assert core_sweep.summarise(bent)["peak_neck_flexion_deg"] == pytest.approx(85.0, abs=1e-6)
+    assert core_sweep.summarise(bent)["peak_neck_flexion_deg"] == pytest.approx(bend_deg, abs=1e-6)
 
 
 def test_obstacle_minimum_on_few_frames_equals_every_frame(library):
