@@ -86,6 +86,11 @@ from scipy import linalg, optimize
 from scipy.linalg import blas, lapack
 from scipy.spatial.distance import cdist
 
+from .gp import LOG_2PI as _LOG_2PI
+from .gp import chol_inverse as _chol_inverse
+from .gp import gaussian_nll, robust_cholesky
+from .gp import sqdist as _sqdist
+
 __all__ = [
     "Cancelled",
     "DegenerateDataError",
@@ -98,7 +103,6 @@ __all__ = [
 
 FORMAT_NAME = "ingress_addon.gplvm"
 FORMAT_VERSION = 1
-_LOG_2PI = math.log(2.0 * math.pi)
 
 ProgressCallback = Callable[[int, float], bool | None]
 
@@ -170,51 +174,6 @@ def _as_data(y: Any, name: str = "Y") -> np.ndarray:
     return arr
 
 
-def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Squared Euclidean distances between the rows of a and b (exact for small q)."""
-    d = np.zeros((a.shape[0], b.shape[0]))
-    for k in range(a.shape[1]):
-        diff = a[:, k, None] - b[None, :, k]
-        d += diff * diff
-    return d
-
-
-def robust_cholesky(k: np.ndarray) -> tuple[np.ndarray, float]:
-    """Lower Cholesky factor of a symmetric matrix that should be positive definite.
-
-    Tries plain Cholesky, then adds jitter 1e-10, 1e-9, ..., 1e-1 times the mean diagonal, then
-    clips the eigenvalues at 1e-6 times the largest.  Returns (L, jitter added) -- jitter is -1.0
-    when the eigen-clip was needed.  Raises ValueError if k is not finite.
-    """
-    if not np.all(np.isfinite(k)):
-        raise ValueError("covariance matrix contains NaN or infinite values")
-    try:
-        return linalg.cholesky(k, lower=True, check_finite=False), 0.0
-    except linalg.LinAlgError:
-        pass
-    scale = float(np.mean(np.abs(np.diag(k))))
-    scale = scale if scale > 0.0 else 1.0
-    eye = np.eye(k.shape[0])
-    for e in range(-10, 0):
-        jitter = scale * 10.0**e
-        try:
-            return linalg.cholesky(k + jitter * eye, lower=True, check_finite=False), jitter
-        except linalg.LinAlgError:
-            continue
-    lam, vec = linalg.eigh(k)
-    lam = np.maximum(lam, 1e-6 * max(float(lam.max()), scale))
-    k2 = (vec * lam) @ vec.T
-    return linalg.cholesky(0.5 * (k2 + k2.T), lower=True, check_finite=False), -1.0
-
-
-def _chol_inverse(chol: np.ndarray) -> np.ndarray:
-    """Full symmetric inverse from a lower Cholesky factor (LAPACK dpotri)."""
-    inv, info = lapack.dpotri(chol, lower=1)
-    if info != 0:  # pragma: no cover - only on a singular factor
-        raise linalg.LinAlgError(f"dpotri failed (info={info})")
-    return np.tril(inv) + np.tril(inv, -1).T
-
-
 def pca(y: Any, q: int = 2) -> np.ndarray:
     """Project the centred (unscaled) rows of y onto their q principal components (N x q).
 
@@ -254,23 +213,6 @@ def loo_nn_errors(x: Any, labels: Any) -> int:
 # --------------------------------------------------------------------------------------------
 
 
-def _factor_inverse(k: np.ndarray) -> tuple[float, np.ndarray]:
-    """(log det K, K^-1) of a covariance matrix; k is overwritten.  The fast path is plain LAPACK
-    (potrf + potri, about 4x cheaper than scipy.linalg wrappers at N = 100); if K is not numerically
-    positive definite it falls back to ``robust_cholesky``."""
-    n = k.shape[0]
-    chol, info = lapack.dpotrf(k, lower=1, clean=1, overwrite_a=0)
-    if info != 0:
-        chol, _ = robust_cholesky(k)
-    logdet = 2.0 * float(np.sum(np.log(np.diag(chol))))
-    inv, info = lapack.dpotri(chol, lower=1, overwrite_c=1)
-    if info != 0:  # pragma: no cover - only on a singular factor
-        raise linalg.LinAlgError(f"dpotri failed (info={info})")
-    inv += inv.T  # the upper triangle is zero (clean factor)
-    inv.flat[:: n + 1] *= 0.5
-    return logdet, inv
-
-
 def _neg_log_posterior(
     x: np.ndarray, log_theta: np.ndarray, yn: np.ndarray, prior_precision: float
 ) -> tuple[float, np.ndarray, np.ndarray]:
@@ -289,14 +231,10 @@ def _neg_log_posterior(
     krbf *= a
     k = krbf + b
     k.flat[:: n + 1] += w
-    logdet, kinv = _factor_inverse(k)
-    alpha = kinv @ yn
-    nll = 0.5 * (d * logdet + float(np.vdot(alpha, yn)) + n * d * _LOG_2PI)
+    nll, g, _ = gaussian_nll(k, yn)
     nll += 0.5 * prior_precision * float(np.vdot(x, x))
     nll += 0.5 * n * q * (_LOG_2PI - math.log(prior_precision))
-    g = alpha @ alpha.T
-    g -= d * kinv
-    g *= 0.5
+    g *= -1.0  # G = -dL/dK
     m = g * krbf
     msum = m.sum(axis=1)
     grad_log = -np.array(

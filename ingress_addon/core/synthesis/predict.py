@@ -34,6 +34,7 @@ import numpy as np
 from ..body.manikin import Manikin
 from ..body.skeleton import EVENTS, JOINTS, LINKS, Motion, positions_at
 from ..car.layout import LENGTH_FIELDS, Layout, validate
+from ..map.gp import LinearRBF, gaussian_nll, posterior_mean_weights
 from .constraints import Projector
 from .synthesizer import Exemplar, SynthesisError, Synthesizer
 
@@ -247,37 +248,13 @@ def cardinal_weights(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
     return w
 
 
-@dataclass(frozen=True)
-class LayoutKernel:
-    """GP prior over (scaled, centred) adverbs: linear + squared-exponential, plus cell noise.
-
-    k(x, x') = linear x.x' + rbf exp(-|x - x'|^2 / (2 lengthscale^2)).  The linear term is a
-    Bayesian linear regression: a slope the captured layouts do not determine (e.g. across three
-    nearly colinear cars) stays near its prior 0 instead of blowing up as a least-squares plane would.
-    """
-
-    linear: float = 0.1
-    rbf: float = 0.1
-    lengthscale: float = 1.0
-
-    def __call__(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
-        return self.linear * (a @ b.T) + self.rbf * np.exp(-0.5 * d2 / self.lengthscale**2)
+LayoutKernel = LinearRBF
+"""Prediction's GP prior over (scaled, centred) adverbs: core.map.gp.LinearRBF (linear + RBF)."""
 
 
 def gp_weights(points: np.ndarray, targets: np.ndarray, kernel: LayoutKernel, noise: float) -> np.ndarray:
-    """Weights (M, n) of the GP posterior mean around the cells' mean: rows sum to 1.
-
-    prediction = mean + k(x)^T (K + noise I)^-1 (Y - mean), written as weights on the rows of Y.
-    """
-    x = np.atleast_2d(points)
-    t = np.atleast_2d(targets)
-    n = x.shape[0]
-    if n == 1 or x.shape[1] == 0:
-        return np.full((t.shape[0], n), 1.0 / n)
-    c = kernel(x, x) + max(noise, 1e-10) * np.eye(n)
-    a = np.linalg.solve(c, np.eye(n) - 1.0 / n)
-    return kernel(t, x) @ a + 1.0 / n
+    """Weights (M, n) of the GP posterior mean around the cells' mean: rows sum to 1 (core.map.gp)."""
+    return posterior_mean_weights(kernel, points, targets, noise)
 
 
 def fit_layout_kernel(groups: Sequence[tuple[np.ndarray, np.ndarray, float]]) -> LayoutKernel:
@@ -297,14 +274,11 @@ def fit_layout_kernel(groups: Sequence[tuple[np.ndarray, np.ndarray, float]]) ->
         k = LayoutKernel(*np.exp(theta))
         total = 0.0
         for x, yc, nz in usable:
-            n, d = yc.shape
-            c = k(x, x) + max(nz, 1e-10) * np.eye(n)
+            c = k(x, x) + max(nz, 1e-10) * np.eye(x.shape[0])
             try:
-                chol = np.linalg.cholesky(c)
+                total += gaussian_nll(c, yc, gradient=False, robust=False, constant=False)[0]
             except np.linalg.LinAlgError:
                 return 1e30
-            alpha = np.linalg.solve(chol, yc)
-            total += d * np.sum(np.log(np.diag(chol))) + 0.5 * np.sum(alpha * alpha)
         return float(total)
 
     best = None
