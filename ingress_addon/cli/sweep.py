@@ -3,6 +3,7 @@
     sweep --out DIR --grid d=0.78:1.10:9 --grid s=-0.06:0.09:6 [--base car1_small_wagon]
           [--strategy A_head_first ...] [--stature 1.52,1.75,1.86] [--chunk-size 100] [--jobs 2]
           [--margin 0.02] [--heatmap d,s] [--metric head_clearance_m ...] [--motions sample_data/clips]
+          [--scheduler tcp://HOST:PORT]   # the chunks on a Dask cluster instead of --jobs processes
     sweep --out DIR --plan-only          # write DIR/sweep.json + predictor.npz, print the chunk count
     sweep --out DIR --chunk K [K ...]    # run only these chunks (a farm task), no merge
     sweep --merge DIR [--heatmap d,s]    # build DIR/sweep.csv and the heat maps from finished chunks
@@ -67,6 +68,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stature", default="1.75", help="manikin stature(s) in metres, comma list (1.75)")
     parser.add_argument("--chunk-size", type=int, default=100, help="designs per chunk (default 100)")
     parser.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="run the chunks on the Dask cluster of this scheduler (tcp://host:port; needs the optional "
+        "dask.distributed), instead of --jobs local processes; resumable like a local run",
+    )
     parser.add_argument(
         "--chunk",
         type=int,
@@ -213,17 +221,34 @@ def run(args: argparse.Namespace) -> int:
         spec = core_sweep.load_spec(out)
         for k in args.chunk:
             spec.chunk_range(k)  # refuses a chunk outside the plan, naming it
-        core_sweep.run_local(out, jobs=args.jobs, chunks=args.chunk, progress=_progress(args.quiet))
+        _run_chunks(args, out, args.chunk)
         return 0
     spec = _plan(args, out)
     if args.plan_only:
         print(f"sweep: planned {spec.count} designs in {spec.chunks} chunks of {spec.chunk_size} in {out}")
         return 0
-    core_sweep.run_local(out, jobs=args.jobs, progress=_progress(args.quiet))
+    _run_chunks(args, out, None)
     csv_path, pngs = core_sweep.merge(out, args.metric or ["head_clearance_m"], _heatmaps(args, spec))
     if not args.quiet:
         print(f"sweep: {spec.count} designs -> {csv_path}" + "".join(f"\nheat map: {p}" for p in pngs))
     return 0
+
+
+def _run_chunks(args: argparse.Namespace, out: str, chunks: list[int] | None) -> None:
+    """The pending chunks: on the Dask cluster of --scheduler, else in --jobs local processes."""
+    if not args.scheduler:
+        core_sweep.run_local(out, jobs=args.jobs, chunks=chunks, progress=_progress(args.quiet))
+        return
+    from . import _dask_sweep
+
+    try:
+        client = _dask_sweep.connect(args.scheduler)
+    except _dask_sweep.DaskUnavailableError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        _dask_sweep.run_dask(out, client, progress=_progress(args.quiet), chunks=chunks)
+    finally:
+        client.close()
 
 
 def _review(args: argparse.Namespace, out: str) -> int:

@@ -375,10 +375,11 @@ def save_predictor(predictor: Predictor, fh) -> None:
     np.savez(fh, library=np.frombuffer(buf.getvalue(), np.uint8), kernels=np.array(json.dumps(kernels)))
 
 
-def load_predictor(path: str) -> Predictor:
+def load_predictor(path) -> Predictor:
+    """The predictor a sweep folder holds (a path, or a binary file object of predictor.npz)."""
     from ..synthesis.predict import LayoutKernel
 
-    name = os.path.basename(path)
+    name = os.path.basename(path) if isinstance(path, (str, os.PathLike)) else "predictor.npz"
     try:
         with np.load(path, allow_pickle=False) as z:
             lib_bytes = z["library"].tobytes()
@@ -403,6 +404,15 @@ def load_spec(out_dir: str) -> SweepSpec:
 
 def run_chunk(spec: SweepSpec, predictor: Predictor, out_dir: str, chunk: int) -> int:
     """Evaluate one chunk into its CSV (atomically); returns its number of designs."""
+    _atomic_write(chunk_path(out_dir, chunk), chunk_csv(spec, predictor, chunk))
+    return len(spec.chunk_range(chunk))
+
+
+def chunk_csv(spec: SweepSpec, predictor: Predictor, chunk: int) -> bytes:
+    """One chunk's CSV lines (no header), in design order: what a chunk file holds, byte for byte.
+
+    Separate from writing it, so a remote worker (``sweep --scheduler``) can compute a chunk and
+    hand it back to the one process that writes the folder."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     rng = spec.chunk_range(chunk)
@@ -412,8 +422,12 @@ def run_chunk(spec: SweepSpec, predictor: Predictor, out_dir: str, chunk: int) -
         rows[d.index] = format_row(evaluate(predictor, d, spec.fps))
     for i in rng:
         writer.writerow(rows[i])
-    _atomic_write(chunk_path(out_dir, chunk), buf.getvalue().encode())
-    return len(rng)
+    return buf.getvalue().encode()
+
+
+def write_chunk(out_dir: str, chunk: int, data: bytes) -> None:
+    """Store a finished chunk's CSV (atomically: a chunk file exists only when complete)."""
+    _atomic_write(chunk_path(out_dir, chunk), data)
 
 
 def pending_chunks(spec: SweepSpec, out_dir: str) -> list[int]:
