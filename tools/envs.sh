@@ -18,8 +18,8 @@ VENVS="${INGRESS_VENVS:-$ROOT/.venvs}"
 
 COMMON="numpy==1.26.4 scipy==1.13.1 pytest==8.3.5"
 declare -A REQS=(
-  [core]="$COMMON ruff==0.8.6"
-  [core-np2]="numpy==2.4.6 scipy==1.17.1 pytest==8.3.5"
+  [core]="$COMMON ruff==0.8.6 distributed==2026.11.0"
+  [core-np2]="numpy==2.4.6 scipy==1.17.1 pytest==8.3.5 distributed==2026.11.0"
   [bpy-4.2]="bpy==4.2.23 $COMMON"
   [bpy-4.5]="bpy==4.5.17 $COMMON"
   [bpy-5.0]="bpy==5.0.1 $COMMON"
