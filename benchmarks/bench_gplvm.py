@@ -35,6 +35,7 @@ _ap.add_argument("--cap", type=int, default=5000, help="iteration cap on oil_100
 _ap.add_argument("--cap-1000", type=int, default=1000, help="iteration cap on the 1000 points")
 _ap.add_argument("--skip-1000", action="store_true", help="skip the (slow) 1000-point runs")
 _ap.add_argument("--study", action="store_true", help="also run the settings study (~10 min)")
+_ap.add_argument("--skip-10k", action="store_true", help="skip the sparse fit of 10,000 x 144 motions")
 _ap.add_argument("--threads", type=int, default=1, help="BLAS threads if not set in the env")
 _ap.add_argument("--out", default=None, help="results file (default benchmarks/results/gplvm.md)")
 ARGS = _ap.parse_args()
@@ -160,6 +161,20 @@ def structured_40x144(seed: int = 7) -> np.ndarray:
     n, d = 40, 144
     g = np.repeat(np.arange(4), 10)
     z = 2.0 * rng.standard_normal((4, 2))[g] + 0.5 * rng.uniform(-1.0, 1.0, (n, 2))
+    feats = np.column_stack(
+        [z[:, 0], z[:, 1], np.sin(z[:, 0]), np.cos(z[:, 1]), z[:, 0] * z[:, 1], z[:, 0] ** 2]
+    )
+    return feats @ rng.standard_normal((6, d)) + 0.05 * rng.standard_normal((n, d))
+
+
+TARGETS: list[tuple[str, str, bool]] = []
+
+
+def structured(n: int, d: int, groups: int, seed: int) -> np.ndarray:
+    """n 'motions' x d features in ``groups`` groups: smooth functions of 2 style parameters, 5% noise."""
+    rng = np.random.default_rng(seed)
+    g = rng.integers(0, groups, n)
+    z = 2.0 * rng.standard_normal((groups, 2))[g] + 0.5 * rng.uniform(-1.0, 1.0, (n, 2))
     feats = np.column_stack(
         [z[:, 0], z[:, 1], np.sin(z[:, 0]), np.cos(z[:, 1]), z[:, 0] * z[:, 1], z[:, 0] ** 2]
     )
@@ -342,6 +357,64 @@ def main() -> None:
             )
             out()
             out(f"Time ratio GPy/ours {g['time'] / o['time']:.2f}")
+            TARGETS.append(("full GPLVM, 1000 points: >= 5x faster than GPy, equal or better 1-NN, log post",
+                            f"{g['time'] / o['time']:.2f}x ({o['time']:.1f} s vs {g['time']:.1f} s); 1-NN "
+                            f"{loo_nn_errors(o['latent'], lab1k)} vs {loo_nn_errors(g['latent'], lab1k)}; "
+                            f"log post {o['log_post']:.1f} vs {g['log_post']:.1f}",
+                            g["time"] / o["time"] >= 5.0))
+        full_loo = loo_nn_errors(o["latent"], lab1k)
+        t = time.perf_counter()
+        sp = GPLVM.fit(y1k, inducing=gplvm.SPARSE_INDUCING, max_iters=ARGS.cap_1000)
+        t_sp = time.perf_counter() - t
+        sp_loo = loo_nn_errors(sp.latent, lab1k)
+        out()
+        out(f"Sparse (DTC, {gplvm.SPARSE_INDUCING} inducing points, same start, cap {ARGS.cap_1000}): "
+            f"{t_sp:.1f} s, {sp.info['iterations']}/{sp.info['evaluations']} iterations/evaluations, "
+            f"DTC log post {sp.log_posterior():.2f}, latent 1-NN errors {sp_loo} "
+            f"(full model above: {full_loo})")
+        TARGETS.append(("sparse GPLVM on oil-flow 1000: latent 1-NN errors within 1 of the full model's",
+                        f"{sp_loo} vs {full_loo}", sp_loo <= full_loo + 1))
+    out()
+
+    # ------------------------------------------------------------------ the sparse model at scale
+    out("## Sparse GPLVM (DTC) at scale, and where it takes over")
+    out()
+    out("Time of one evaluation of the objective and its gradient (median of 3), full vs sparse "
+        f"({gplvm.SPARSE_INDUCING} inducing points), oil-flow rows repeated with noise, 12-D:")
+    out()
+    out("| N | full ms | sparse ms | full / sparse |")
+    out("|---|---|---|---|")
+    rng = np.random.default_rng(0)
+    for n in (250, 500, 1000, 2000):
+        yy_ = y1k[rng.integers(0, 1000, n)] + 0.01 * rng.standard_normal((n, 12))
+        yn_, x_, _ = start_point(yy_)
+        th = np.log([1.0, 1.0, 0.1, 0.1])
+        z_ = x_[gplvm.farthest_points(x_, gplvm.SPARSE_INDUCING)]
+        tf = median_time(lambda: gplvm._neg_log_posterior(x_, th, yn_, PRIOR), 3)
+        ts = median_time(lambda: gplvm._sparse_neg_log_posterior(x_, z_, th, yn_, float(np.vdot(yn_, yn_)),
+                                                                  PRIOR), 3)
+        out(f"| {n} | {tf * 1e3:.1f} | {ts * 1e3:.1f} | {tf / ts:.1f} |")
+    out()
+    out(f"`GPLVM.fit(inducing=\"auto\")` (the default) fits the full model up to {gplvm.SPARSE_ABOVE} rows "
+        f"and the sparse one above (gplvm.SPARSE_ABOVE).")
+    out()
+    if ARGS.skip_10k:
+        out("(10,000 x 144: skipped, --skip-10k)")
+    else:
+        y10k = structured(10000, 144, groups=20, seed=11)
+        t = time.perf_counter()
+        m10k = GPLVM.fit(y10k)
+        t10k = time.perf_counter() - t
+        grid_t = median_time(lambda: variance_grid(m10k, (-3, 3, -3, 3), 150), 5)
+        w_t = median_time(lambda: m10k.weights(m10k.latent[:1]), 5)
+        out(f"10,000 synthetic motions x 144 features (20 groups, 2 style parameters, 5% noise), defaults "
+            f"(sparse chosen: {m10k.sparse}, {m10k.info['inducing']} inducing points): {t10k:.1f} s, "
+            f"{m10k.info['iterations']}/{m10k.info['evaluations']} iterations/evaluations "
+            f"({m10k.info['message']}); load average after it {load_avg()}")
+        out(f"- variance image 150 x 150 on it: {grid_t * 1e3:.1f} ms; blend weights at one point: "
+            f"{w_t * 1e3:.2f} ms")
+        TARGETS.append(("sparse GPLVM: 10,000 motions x 144-D in under 2 minutes on one core",
+                        f"{t10k:.1f} s", t10k < 120.0))
     out()
 
     # ------------------------------------------------------------------ synthesis-sized data
@@ -417,6 +490,14 @@ def main() -> None:
             out("| " + " | ".join(cells) + " |")
         out()
 
+    if TARGETS:
+        out("## Targets (issue 19), printed by the script")
+        out()
+        out("| target | measured | met |")
+        out("|---|---|---|")
+        for what, got, met in TARGETS:
+            out(f"| {what} | {got} | {'yes' if met else 'NO'} |")
+        out()
     out(f"Load average at the end (1, 5, 15 min): {load_avg()}")
     path = Path(ARGS.out) if ARGS.out else ROOT / "benchmarks" / "results" / "gplvm.md"
     path.parent.mkdir(parents=True, exist_ok=True)

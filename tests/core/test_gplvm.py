@@ -370,3 +370,116 @@ def test_loo_nn_errors_small_case() -> None:
     x = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 5.0], [5.1, 5.0], [0.05, 0.05]])
     assert loo_nn_errors(x, [0, 0, 1, 1, 0]) == 0
     assert loo_nn_errors(x, [0, 1, 1, 1, 0]) == 1  # point 1's nearest neighbour is point 4
+
+
+# ------------------------------------------------------------------------- sparse (DTC) model
+
+
+def test_sparse_gradient_matches_central_differences() -> None:
+    rng = np.random.default_rng(3)
+    n, q, d, m = 25, 2, 4, 7
+    yn = rng.standard_normal((n, d))
+    x, z = rng.standard_normal((n, q)), rng.standard_normal((m, q))
+    theta = np.log([1.3, 0.8, 0.2, 0.1])
+    yy = float(np.sum(yn * yn))
+
+    def f(xx: np.ndarray, zz: np.ndarray, tt: np.ndarray) -> float:
+        return gplvm._sparse_neg_log_posterior(xx, zz, tt, yn, yy, 0.5)[0]
+
+    _, gx, gz, gt = gplvm._sparse_neg_log_posterior(x, z, theta, yn, yy, 0.5)
+    h = 1e-6
+    for arr, grad in ((x, gx), (z, gz), (theta, gt)):
+        num = np.zeros_like(arr)
+        for idx in np.ndindex(arr.shape):
+            e = np.zeros_like(arr)
+            e[idx] = h
+            args = [x, z, theta]
+            k = [a is arr for a in args].index(True)
+            hi, lo = list(args), list(args)
+            hi[k], lo[k] = arr + e, arr - e
+            num[idx] = (f(*hi) - f(*lo)) / (2 * h)
+        assert np.max(np.abs(num - grad)) < 1e-5 * max(1.0, np.abs(grad).max())
+
+
+def test_sparse_likelihood_with_every_point_inducing_is_the_full_one() -> None:
+    """Z = X makes the DTC covariance F U^-1 F^T + w I the full K (up to the inducing jitter)."""
+    rng = np.random.default_rng(4)
+    yn = rng.standard_normal((30, 5))
+    x = rng.standard_normal((30, 2))
+    theta = np.log([1.1, 1.0, 0.3, 0.2])
+    full = gplvm._neg_log_posterior(x, theta, yn, 0.01)[0]
+    sparse = gplvm._sparse_neg_log_posterior(x, x, theta, yn, float(np.sum(yn * yn)), 0.01)[0]
+    assert sparse == pytest.approx(full, rel=1e-4)
+    few = gplvm._sparse_neg_log_posterior(x, x[:5], theta, yn, float(np.sum(yn * yn)), 0.01)[0]
+    assert few > full + 1.0  # 5 inducing points explain less: a worse (higher) -log p
+
+
+@pytest.fixture(scope="module")
+def oil1000() -> tuple[np.ndarray, np.ndarray]:
+    return np.loadtxt(_need("DataTrn.txt")), np.loadtxt(_need("DataTrnLbls.txt")).argmax(axis=1)
+
+
+@pytest.fixture(scope="module")
+def sparse1000(oil1000) -> GPLVM:
+    """One BLAS thread, as train_map fits: a second thread changes the rounding and so the path to
+    one of the many local optima (measured: 2 errors with one thread, 4 with two)."""
+    from ingress_addon.core.map.blas import limit_blas_threads
+
+    restore = limit_blas_threads(1)
+    try:
+        return GPLVM.fit(oil1000[0], inducing=gplvm.SPARSE_INDUCING, max_iters=1000)
+    finally:
+        restore()
+
+
+def test_sparse_map_of_oil1000_separates_the_classes(oil1000, sparse1000) -> None:
+    """The full map has 1 latent 1-NN error here (benchmarks/results/gplvm.md): within 1 of it."""
+    m = sparse1000
+    assert m.sparse and m.inducing.shape == (gplvm.SPARSE_INDUCING, 2)
+    errors = loo_nn_errors(m.latent, oil1000[1])
+    print(f"sparse oil 1000: {errors} latent 1-NN errors, {m.info['iterations']} iterations")
+    assert errors <= 2
+    start = GPLVM.fit(oil1000[0], inducing=gplvm.SPARSE_INDUCING, max_iters=0)
+    assert m.log_posterior() > start.log_posterior() + 1000.0
+
+
+def test_sparse_model_weights_variance_image_projection_and_file(oil1000, sparse1000) -> None:
+    m = sparse1000
+    y = oil1000[0]
+    lo, hi = m.latent.min(0) - 1.0, m.latent.max(0) + 1.0
+    pts = np.column_stack([np.linspace(lo[0], hi[0], 7), np.linspace(hi[1], lo[1], 7)])
+    s = m.weights(pts)
+    assert s.shape == (7, 1000) and np.allclose(s.sum(axis=1), 1.0)
+    mean, var = m.predict(pts)
+    assert np.allclose(s @ y, mean, atol=1e-8 * np.abs(y).max())  # weights blend the posterior mean
+    # the variance image is the predictive variance on the grid, low on the data, high off it
+    bounds = (lo[0], hi[0], lo[1], hi[1])
+    grid = variance_grid(m, bounds, (9, 8))
+    gx, gy = np.linspace(lo[0], hi[0], 9), np.linspace(lo[1], hi[1], 8)
+    at = np.array([[gx[i], gy[j]] for j in range(8) for i in range(9)])
+    assert np.allclose(grid.ravel(), m.predict(at)[1], rtol=1e-8, atol=1e-12)
+    on_data = m.predict(m.latent[:50])[1]
+    far = m.predict(m.latent.max(0) + 10.0)[1]
+    assert far > 10 * np.median(on_data) and far <= m.rbf_variance + m.bias_variance + 1e-12
+    # a training row projects back near its own latent point
+    back = m.project(y[:5])
+    spread = np.ptp(m.latent, axis=0).max()
+    assert np.max(np.linalg.norm(back - m.latent[:5], axis=1)) < 0.05 * spread
+    # the file keeps the inducing points; a reloaded model predicts the same
+    again = GPLVM.from_dict(json.loads(json.dumps(m.to_dict())))
+    assert again.sparse and np.array_equal(again.inducing, m.inducing)
+    assert np.allclose(again.predict(pts)[0], mean, rtol=1e-12, atol=1e-12)
+    assert again.log_posterior() == pytest.approx(m.log_posterior(), rel=1e-12)
+
+
+def test_the_sparse_model_is_chosen_above_the_measured_size() -> None:
+    rng = np.random.default_rng(6)
+    above = _structured(n=gplvm.SPARSE_ABOVE + 1, d=6, seed=2)
+    m = GPLVM.fit(above, max_iters=3)
+    assert m.sparse and m.info["inducing"] == gplvm.SPARSE_INDUCING
+    small = GPLVM.fit(rng.standard_normal((40, 6)), max_iters=3)
+    assert not small.sparse and small.info["inducing"] == 0
+    assert small.to_dict()["version"] == 1  # a full map's file is readable by the previous version
+    assert not GPLVM.fit(above, max_iters=1, inducing=None).sparse
+    with pytest.raises(ValueError, match="inducing"):
+        GPLVM.fit(above, inducing="many")

@@ -88,7 +88,7 @@ from scipy.spatial.distance import cdist
 
 from .gp import LOG_2PI as _LOG_2PI
 from .gp import chol_inverse as _chol_inverse
-from .gp import gaussian_nll, robust_cholesky
+from .gp import factor_inverse, gaussian_nll, robust_cholesky
 from .gp import sqdist as _sqdist
 
 __all__ = [
@@ -102,7 +102,8 @@ __all__ = [
 ]
 
 FORMAT_NAME = "ingress_addon.gplvm"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2 adds ``inducing`` (a sparse model); a full model is still written as version 1."""
 
 ProgressCallback = Callable[[int, float], bool | None]
 
@@ -250,6 +251,110 @@ def _neg_log_posterior(
     return nll, grad_x, grad_log
 
 
+SPARSE_ABOVE = 1000
+"""``GPLVM.fit(inducing="auto")`` fits the sparse model to more rows than this (the full model up to
+it).  Measured (benchmarks/results/gplvm.md): the full model's cost per iteration grows as N^3 (65 ms
+at N = 1000 on one core), the sparse one's as N M^2 (M = SPARSE_INDUCING); on oil-flow's 1000 rows the
+sparse map's latent 1-NN errors are within 1 of the full map's, so up to 1000 rows the exact model is
+affordable and kept, above it the full one stops being interactive (minutes per fit)."""
+SPARSE_INDUCING = 150
+"""Inducing points of an automatically chosen sparse model."""
+INDUCING_JITTER = 1e-6
+"""Kuu gets (a + b) times this on its diagonal (part of the model, so the gradient is exact)."""
+
+
+def farthest_points(x: np.ndarray, m: int) -> np.ndarray:
+    """Indices of m rows of x spread over its extent (greedy farthest-point order, deterministic:
+    the first is the row nearest the centroid).  The inducing points start there."""
+    n = x.shape[0]
+    m = min(m, n)
+    first = int(np.argmin(np.sum((x - x.mean(axis=0)) ** 2, axis=1)))
+    idx = [first]
+    dist = np.sum((x - x[first]) ** 2, axis=1)
+    for _ in range(m - 1):
+        nxt = int(np.argmax(dist))
+        idx.append(nxt)
+        dist = np.minimum(dist, np.sum((x - x[nxt]) ** 2, axis=1))
+    return np.array(idx)
+
+
+def _sparse_neg_log_posterior(
+    x: np.ndarray, z: np.ndarray, log_theta: np.ndarray, yn: np.ndarray, yy: float, prior_precision: float
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """The DTC (deterministic training conditional, Lawrence 2007) -log posterior and its gradients
+    (X, Z, log theta).
+
+    The training covariance is approximated through M inducing points Z: C = F U^-1 F^T + w I with
+    F = k(X, Z), U = k(Z, Z) (RBF + bias, plus jitter), w the white variance.  Written in the
+    whitened, well-conditioned form (U = Lu Lu^T, V = Lu^-1 F^T, S = (I + V V^T / w)^-1, H = V Y),
+    so nothing large cancels: -log p = D/2 (N log w - log|S|) + (tr Y^T Y - tr H^T S H / w) / 2w
+    + N D/2 log 2 pi, and with B = Lu^-T S H / w (= A^-1 F^T Y, A = w U + F^T F), R = Lu^-1:
+    dL/dF = D V^T S R / w + (F B - Y) B^T / w,  dL/dU = -D R^T S V V^T R / 2w + B B^T / 2.
+    One evaluation costs N M^2 + N M D.
+    """
+    n, d = yn.shape
+    m, q = z.shape
+    a, ell, b, w = np.exp(log_theta)
+    inv_l2 = 1.0 / (ell * ell)
+    r2f = cdist(x, z, "sqeuclidean")
+    r2u = cdist(z, z, "sqeuclidean")
+    frbf = np.exp(r2f * (-0.5 * inv_l2))
+    frbf *= a
+    urbf = np.exp(r2u * (-0.5 * inv_l2))
+    urbf *= a
+    f = frbf + b
+    u = urbf + b
+    u.flat[:: m + 1] += INDUCING_JITTER * (a + b)
+    lu, info = lapack.dpotrf(u, lower=1, clean=1)
+    if info != 0:
+        lu, _ = robust_cholesky(u)
+    rinv, info = lapack.dtrtri(lu, lower=1)
+    if info != 0:  # pragma: no cover - only on a singular factor
+        raise linalg.LinAlgError(f"dtrtri failed (info={info})")
+    rinv = np.tril(rinv)
+    v = rinv @ f.T  # M x N
+    vvt = v @ v.T
+    sig = vvt / w
+    sig.flat[:: m + 1] += 1.0
+    logdet_sig, smat, _ = factor_inverse(sig)
+    h = v @ yn  # M x D
+    sh = smat @ h
+    e2 = float(np.vdot(h, sh))
+    fit = yy - e2 / w
+    nll = 0.5 * (d * (n * math.log(w) + logdet_sig) + fit / w + n * d * _LOG_2PI)
+    nll += 0.5 * prior_precision * float(np.vdot(x, x))
+    nll += 0.5 * n * q * (_LOG_2PI - math.log(prior_precision))
+    bm = rinv.T @ sh / w  # M x D
+    svr = smat @ rinv  # S R
+    gf = v.T @ svr
+    gf *= d / w
+    gf += (f @ bm - yn) @ bm.T / w
+    gu = rinv.T @ (smat @ vvt) @ rinv
+    gu *= -0.5 * d / w
+    gu += 0.5 * (bm @ bm.T)
+    gu = 0.5 * (gu + gu.T)
+    vts = v.T @ sh  # N x D: V^T S H
+    ds = 0.5 * (d * n / w - d * float(np.vdot(smat, vvt)) / (w * w) - fit / (w * w) + e2 / w**3
+                - float(np.vdot(vts, vts)) / w**4)
+    mf = gf * frbf
+    mu = gu * urbf
+    mf_rows, mf_cols, mu_rows = mf.sum(axis=1), mf.sum(axis=0), mu.sum(axis=1)
+    grad_x = -inv_l2 * (mf_rows[:, None] * x - mf @ z)
+    grad_x += prior_precision * x
+    grad_z = inv_l2 * (mf.T @ x - mf_cols[:, None] * z)
+    grad_z -= 2.0 * inv_l2 * (mu_rows[:, None] * z - mu @ z)
+    tr_gu = float(np.trace(gu))
+    grad_log = np.array(
+        [
+            float(mf_rows.sum() + mu_rows.sum()) + INDUCING_JITTER * a * tr_gu,
+            inv_l2 * (float(np.vdot(mf, r2f)) + float(np.vdot(mu, r2u))),
+            b * (float(gf.sum()) + float(gu.sum())) + INDUCING_JITTER * b * tr_gu,
+            w * ds,
+        ]
+    )
+    return nll, grad_x, grad_z, grad_log
+
+
 # --------------------------------------------------------------------------------------------
 # model
 # --------------------------------------------------------------------------------------------
@@ -276,6 +381,8 @@ class GPLVM:
     prior_precision: float = 0.01
     interp_floor: float = 1e-9
     info: dict[str, Any] = field(default_factory=dict)
+    inducing: np.ndarray | None = None
+    """M x q inducing points of a sparse (DTC) model; None for the full GPLVM."""
     _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -284,6 +391,10 @@ class GPLVM:
             arr = np.array(getattr(self, name), dtype=float)
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
+        if self.inducing is not None:
+            arr = np.array(self.inducing, dtype=float)
+            arr.flags.writeable = False
+            object.__setattr__(self, "inducing", arr)
 
     # ---------------------------------------------------------------- fitting
     @classmethod
@@ -307,6 +418,7 @@ class GPLVM:
         gtol: float = 1e-6,
         ftol: float = 1e-10,
         maxcor: int = 10,
+        inducing: int | str | None = "auto",
     ) -> GPLVM:
         """Fit a GPLVM to the rows of y (N x D) and return a new model (see the module docstring).
 
@@ -321,6 +433,10 @@ class GPLVM:
         ``max_iters``); ``lengthscale``: its (initial) value.
         ``max_iters`` caps the L-BFGS-B iterations; ``gtol``, ``ftol``, ``maxcor`` are passed to
         it.  ``interp_floor`` is stored for ``weights(smoothing=False)``.
+        ``inducing``: M > 0 fits the sparse DTC model with M inducing points (optimised with the
+        latent points, starting at M of them spread by ``farthest_points``); 0 or None the full
+        model; "auto" (default) the full model up to ``SPARSE_ABOVE`` rows and the sparse one with
+        ``SPARSE_INDUCING`` points above.
 
         ``callback(iteration, neg_log_posterior)`` is called after every L-BFGS-B iteration
         (iterations counted over all restarts);
@@ -337,6 +453,14 @@ class GPLVM:
         if restarts < 1:
             raise ValueError(f"restarts must be >= 1, got {restarts}")
         warnings = check_data(arr, latent_dim)
+        if inducing == "auto":
+            m_ind = SPARSE_INDUCING if n > SPARSE_ABOVE else 0
+        elif inducing is None:
+            m_ind = 0
+        elif isinstance(inducing, (int, np.integer)) and not isinstance(inducing, bool) and inducing >= 0:
+            m_ind = min(int(inducing), n)
+        else:
+            raise ValueError(f"inducing must be 'auto', None or a count >= 0, got {inducing!r}")
         if not prior_precision > 0.0:
             raise ValueError(f"prior_precision must be > 0, got {prior_precision}")
         if max_iters < 0:
@@ -375,15 +499,23 @@ class GPLVM:
         free = np.array([True, fit_lengthscale, True, True])
         lo, hi = theta0 - 40.0, theta0 + 40.0
         nx = n * q
+        nz = m_ind * q
+        yy = float(np.vdot(yn, yn))
 
         def unpack(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             theta = theta0.copy()
-            theta[free] = p[nx:]
+            theta[free] = p[nx + nz:]
             return p[:nx].reshape(n, q), np.clip(theta, lo, hi)
 
         last: dict[str, Any] = {}
 
         def fun(p: np.ndarray) -> tuple[float, np.ndarray]:
+            if nz:
+                x, theta = unpack(p)
+                f, gx, gz, gt = _sparse_neg_log_posterior(x, p[nx:nx + nz].reshape(m_ind, q), theta, yn, yy,
+                                                          prior_precision)
+                last["p"], last["f"] = p.copy(), f
+                return f, np.concatenate([gx.ravel(), gz.ravel(), gt[free]])
             f, gx, gt = _neg_log_posterior(*unpack(p), yn, prior_precision)
             last["p"], last["f"] = p.copy(), f
             return f, np.concatenate([gx.ravel(), gt[free]])
@@ -400,7 +532,8 @@ class GPLVM:
 
         results = []
         for start in starts:
-            p0 = np.concatenate([start.ravel(), theta0[free]])
+            z0 = start[farthest_points(start, m_ind)] if nz else np.zeros((0, q))
+            p0 = np.concatenate([start.ravel(), z0.ravel(), theta0[free]])
             if max_iters == 0:  # scipy would still take one step
                 res = optimize.OptimizeResult(
                     x=p0, fun=fun(p0)[0], nit=0, nfev=1, success=False, message="max_iters=0"
@@ -431,6 +564,7 @@ class GPLVM:
                 warnings.append(f"the fit did not converge (the optimiser stopped: {res.message}); "
                                 "the map may be a poor one")
         x_opt, theta_opt = unpack(res.x)
+        z_opt = res.x[nx:nx + nz].reshape(m_ind, q).copy() if nz else None
         a, ell, b, w = (float(v) for v in np.exp(theta_opt))
         info = {
             "iterations": int(res.nit),
@@ -446,6 +580,7 @@ class GPLVM:
             "start_neg_log_posteriors": [float(r.fun) for r in results],
             "total_iterations": int(counter[0]) if max_iters > 0 else 0,
             "warnings": list(warnings),
+            "inducing": int(m_ind),
         }
         return cls(
             latent=x_opt,
@@ -459,6 +594,7 @@ class GPLVM:
             prior_precision=float(prior_precision),
             interp_floor=float(interp_floor),
             info=info,
+            inducing=z_opt,
         )
 
     # ---------------------------------------------------------------- basics
@@ -498,6 +634,34 @@ class GPLVM:
             self._cache.update(chol=chol, kinv=kinv, alpha=kinv @ self.train)
         return self._cache["chol"], self._cache["kinv"], self._cache["alpha"]
 
+    @property
+    def sparse(self) -> bool:
+        """True for a sparse (DTC) model with inducing points."""
+        return self.inducing is not None
+
+    def _basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(basis points B, C, alpha, W) such that at latent points r, with k = k(r, B) (RBF + bias):
+        mean = k alpha, variance = a + b - k C k^T, blend weights before the sum-to-one shift = k W.
+
+        Full model: B = X, C = K^-1, alpha = K^-1 Yn, W = K^-1.  Sparse (DTC): B = Z,
+        C = U^-1 - w A^-1, alpha = A^-1 F^T Yn, W = A^-1 F^T (A = w U + F^T F, F = k(X, Z), U = k(Z, Z)).
+        """
+        if not self.sparse:
+            _, kinv, alpha = self._factor()
+            return self.latent, kinv, alpha, kinv
+        if "basis" not in self._cache:
+            z = self.inducing
+            a, b, w = self.rbf_variance, self.bias_variance, self.white_variance
+            f = self.kernel(self.latent, z)
+            u = self.kernel(z, z)
+            u.flat[:: z.shape[0] + 1] += INDUCING_JITTER * (a + b)
+            _, uinv, _ = factor_inverse(u)
+            amat = f.T @ f + w * u
+            _, ainv, _ = factor_inverse(amat)
+            wmap = ainv @ f.T
+            self._cache["basis"] = (z, uinv - w * ainv, wmap @ self.train, wmap)
+        return self._cache["basis"]
+
     def _chol_inv(self) -> np.ndarray:
         """Cached inverse of the lower Cholesky factor of K (Fortran order, for BLAS trmm)."""
         if "rinv" not in self._cache:
@@ -528,7 +692,12 @@ class GPLVM:
         return pts, single
 
     def log_likelihood(self) -> float:
-        """log p(Yn | X, theta) of the normalised training data (Gaussian constants included)."""
+        """log p(Yn | X, theta) of the normalised training data (Gaussian constants included; the DTC
+        approximation of it for a sparse model)."""
+        if self.sparse:
+            nlp = _sparse_neg_log_posterior(self.latent, self.inducing, self.log_hyper, self.train,
+                                            float(np.vdot(self.train, self.train)), self.prior_precision)[0]
+            return -nlp - self.log_prior()
         chol, _, alpha = self._factor()
         n, d = self.train.shape
         logdet = 2.0 * float(np.sum(np.log(np.diag(chol))))
@@ -554,8 +723,8 @@ class GPLVM:
         what the map shading shows (docs/method.md §5).  A 1-D x_star gives (D,) and a float.
         """
         pts, single = self._points(x_star)
-        _, kinv, alpha = self._factor()
-        ks = self.kernel(pts, self.latent)
+        basis, kinv, alpha, _ = self._basis()
+        ks = self.kernel(pts, basis)
         mean = (ks @ alpha) * self.scale + self.mean
         var = self.rbf_variance + self.bias_variance - np.einsum("ij,ij->i", ks @ kinv, ks)
         var = np.maximum(var, 0.0)
@@ -572,9 +741,15 @@ class GPLVM:
         uses the noise-free K through an eigenvalue-floored pseudo-inverse (floor
         ``interp_floor`` x largest eigenvalue): exact at the data only where that K is well
         conditioned, and large weights where points crowd.  Weights may be negative.  Returns
-        (M, N), or (N,) for a single 1-D point.
+        (M, N), or (N,) for a single 1-D point.  A sparse model's weights are those of its DTC
+        posterior mean, s @ Yn = ``predict``'s mean, whatever ``smoothing`` says.
         """
         pts, single = self._points(x_star)
+        if self.sparse:  # the DTC posterior mean; a sparse model has no interpolating variant
+            basis, _, _, wmap = self._basis()
+            w = self.kernel(pts, basis) @ wmap
+            s = w + (1.0 - w.sum(axis=1, keepdims=True)) / self.n
+            return s[0] if single else s
         kinv = self._factor()[1] if smoothing else self._interp_inverse()
         ks = self.kernel(pts, self.latent)
         w = ks @ kinv
@@ -598,7 +773,7 @@ class GPLVM:
         if not np.all(np.isfinite(rows)):
             raise ValueError("rows to project contain NaN or infinite values")
         yn = (rows - self.mean) / self.scale
-        _, kinv, alpha = self._factor()
+        basis, kinv, alpha, _ = self._basis()
         s0 = self.rbf_variance + self.bias_variance + self.white_variance
         inv_l2 = 1.0 / self.lengthscale**2
         nearest = np.argmin(_sqdist(yn, self.train), axis=1)
@@ -607,7 +782,7 @@ class GPLVM:
         for i, y in enumerate(yn):
 
             def fun(xv: np.ndarray, y: np.ndarray = y) -> tuple[float, np.ndarray]:
-                diff = xv[None, :] - self.latent  # N x q
+                diff = xv[None, :] - basis  # N (or M inducing) x q
                 kr = self.rbf_variance * np.exp(-0.5 * inv_l2 * np.sum(diff * diff, axis=1))
                 k = kr + self.bias_variance
                 dk = -(kr * inv_l2)[:, None] * diff  # dk/dx, N x q
@@ -637,7 +812,7 @@ class GPLVM:
         """Plain lists / floats (JSON-able, exact float round trip) for a .blend or a file."""
         return {
             "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
+            "version": FORMAT_VERSION if self.sparse else 1,
             "latent": self.latent.tolist(),
             "train": self.train.tolist(),
             "mean": self.mean.tolist(),
@@ -648,6 +823,7 @@ class GPLVM:
             "white_variance": float(self.white_variance),
             "prior_precision": float(self.prior_precision),
             "interp_floor": float(self.interp_floor),
+            **({"inducing": self.inducing.tolist()} if self.sparse else {}),
             "info": {k: v for k, v in self.info.items() if isinstance(v, (int, float, str, bool))
                      or (isinstance(v, list) and all(isinstance(e, (int, float, str)) for e in v))},
         }
@@ -668,6 +844,7 @@ class GPLVM:
                 float(data[k])
                 for k in ("rbf_variance", "lengthscale", "bias_variance", "white_variance")
             ]
+            inducing = np.array(data["inducing"], dtype=float) if "inducing" in data else None
         except (KeyError, TypeError) as exc:
             raise ValueError(f"saved GPLVM is incomplete: {exc}") from exc
         n = train.shape[0] if train.ndim == 2 else -1
@@ -677,6 +854,7 @@ class GPLVM:
             or mean.shape != (train.shape[1],)
             or scale.shape != mean.shape
             or min(hyper) <= 0.0
+            or (inducing is not None and (inducing.ndim != 2 or inducing.shape[1] != latent.shape[1]))
         ):
             raise ValueError("saved GPLVM has inconsistent shapes or non-positive parameters")
         return cls(
@@ -691,6 +869,7 @@ class GPLVM:
             prior_precision=float(data.get("prior_precision", 1.0)),
             interp_floor=float(data.get("interp_floor", 1e-9)),
             info=dict(data.get("info", {})),
+            inducing=inducing,
         )
 
 
@@ -721,6 +900,8 @@ def variance_grid(
     gx = np.linspace(xmin, xmax, nx)
     gy = np.linspace(ymin, ymax, ny)
     c = -0.5 / model.lengthscale**2
+    if model.sparse:
+        return _sparse_variance_grid(model, gx, gy)
     ex = np.exp(c * (gx[:, None] - model.latent[None, :, 0]) ** 2)  # nx x N
     ey = np.exp(c * (gy[:, None] - model.latent[None, :, 1]) ** 2)  # ny x N
     rinv = model._chol_inv()  # L^-1 (lower), K^-1 = L^-T L^-1
@@ -737,3 +918,22 @@ def variance_grid(
         out[y0 * nx : y0 * nx + k.shape[0]] = np.einsum("ij,ij->i", v, v)
     var = (a + b) - out
     return np.maximum(var, 0.0).reshape(ny, nx)
+
+
+def _sparse_variance_grid(model: GPLVM, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+    """variance_grid of a sparse model: a + b - k C k^T over its M inducing points (see _basis)."""
+    z, cvar, _, _ = model._basis()
+    c = -0.5 / model.lengthscale**2
+    ex = np.exp(c * (gx[:, None] - z[None, :, 0]) ** 2)  # nx x M
+    ey = np.exp(c * (gy[:, None] - z[None, :, 1]) ** 2)  # ny x M
+    a, b = model.rbf_variance, model.bias_variance
+    nx, ny = gx.size, gy.size
+    out = np.empty(ny * nx)
+    rows = max(1, 4096 // nx)
+    for y0 in range(0, ny, rows):
+        nr = min(rows, ny - y0)
+        k = (ey[y0 : y0 + nr, None, :] * ex[None, :, :]).reshape(nr * nx, -1)  # row r * nx + i
+        k *= a
+        k += b
+        out[y0 * nx : y0 * nx + k.shape[0]] = np.einsum("ij,ij->i", k @ cvar, k)
+    return np.maximum((a + b) - out, 0.0).reshape(ny, nx)
