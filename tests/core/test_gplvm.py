@@ -457,7 +457,9 @@ def test_sparse_model_weights_variance_image_projection_and_file(oil1000, sparse
     grid = variance_grid(m, bounds, (9, 8))
     gx, gy = np.linspace(lo[0], hi[0], 9), np.linspace(lo[1], hi[1], 8)
     at = np.array([[gx[i], gy[j]] for j in range(8) for i in range(9)])
-    assert np.allclose(grid.ravel(), m.predict(at)[1], rtol=1e-8, atol=1e-12)
+    # (the same a + b - k C k^T summed in another order: C = U^-1 - w A^-1 has large entries)
+    tol = 1e-6 * (m.rbf_variance + m.bias_variance)
+    assert np.allclose(grid.ravel(), m.predict(at)[1], rtol=0.0, atol=tol)
     on_data = m.predict(m.latent[:50])[1]
     far = m.predict(m.latent.max(0) + 10.0)[1]
     assert far > 10 * np.median(on_data) and far <= m.rbf_variance + m.bias_variance + 1e-12
