@@ -290,8 +290,11 @@ def farthest_points(x: np.ndarray, m: int) -> np.ndarray:
 def _sparse_neg_log_posterior(
     x: np.ndarray, z: np.ndarray, log_theta: np.ndarray, yn: np.ndarray, yy: float, prior_precision: float
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-    """The DTC (deterministic training conditional, Lawrence 2007) -log posterior and its gradients
-    (X, Z, log theta).
+    """The sparse -log posterior and its gradients (X, Z, log theta): the DTC likelihood
+    (deterministic training conditional, Lawrence 2007) plus Titsias' (2009) trace term
+    D/2w tr(K - F U^-1 F^T), which makes it a lower bound of the exact likelihood and keeps the
+    inducing points where the data are (without it, on 10,000 x 144 motions the rbf variance ran
+    off to 5e7 within 54 iterations and the inducing points degenerated).
 
     The training covariance is approximated through M inducing points Z: C = F U^-1 F^T + w I with
     F = k(X, Z), U = k(Z, Z) (RBF + bias, plus jitter), w the white variance.  Written in the
@@ -330,7 +333,9 @@ def _sparse_neg_log_posterior(
     sh = smat @ h
     e2 = float(np.vdot(h, sh))
     fit = yy - e2 / w
+    trace_gap = n * (a + b) - float(np.vdot(v, v))  # tr(K - F U^-1 F^T) >= 0
     nll = 0.5 * (d * (n * math.log(w) + logdet_sig) + fit / w + n * d * _LOG_2PI)
+    nll += 0.5 * d * trace_gap / w
     nll += 0.5 * prior_precision * float(np.vdot(x, x))
     nll += 0.5 * n * q * (_LOG_2PI - math.log(prior_precision))
     bm = rinv.T @ sh / w  # M x D
@@ -338,13 +343,15 @@ def _sparse_neg_log_posterior(
     gf = v.T @ svr
     gf *= d / w
     gf += (f @ bm - yn) @ bm.T / w
+    gf -= (d / w) * (v.T @ rinv)  # the trace term: -(D / 2w) tr(F U^-1 F^T)
     gu = rinv.T @ (smat @ vvt) @ rinv
+    gu -= rinv.T @ vvt @ rinv  # the trace term's D/2w R^T V V^T R
     gu *= -0.5 * d / w
     gu += 0.5 * (bm @ bm.T)
     gu = 0.5 * (gu + gu.T)
     vts = v.T @ sh  # N x D: V^T S H
     ds = 0.5 * (d * n / w - d * float(np.vdot(smat, vvt)) / (w * w) - fit / (w * w) + e2 / w**3
-                - float(np.vdot(vts, vts)) / w**4)
+                - float(np.vdot(vts, vts)) / w**4 - d * trace_gap / (w * w))
     mf = gf * frbf
     mu = gu * urbf
     mf_rows, mf_cols, mu_rows = mf.sum(axis=1), mf.sum(axis=0), mu.sum(axis=1)
@@ -355,9 +362,9 @@ def _sparse_neg_log_posterior(
     tr_gu = float(np.trace(gu))
     grad_log = np.array(
         [
-            float(mf_rows.sum() + mu_rows.sum()) + INDUCING_JITTER * a * tr_gu,
+            float(mf_rows.sum() + mu_rows.sum()) + INDUCING_JITTER * a * tr_gu + 0.5 * d * n * a / w,
             inv_l2 * (float(np.vdot(mf, r2f)) + float(np.vdot(mu, r2u))),
-            b * (float(gf.sum()) + float(gu.sum())) + INDUCING_JITTER * b * tr_gu,
+            b * (float(gf.sum()) + float(gu.sum())) + INDUCING_JITTER * b * tr_gu + 0.5 * d * n * b / w,
             w * ds,
         ]
     )
