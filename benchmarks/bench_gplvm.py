@@ -36,6 +36,9 @@ _ap.add_argument("--cap-1000", type=int, default=1000, help="iteration cap on th
 _ap.add_argument("--skip-1000", action="store_true", help="skip the (slow) 1000-point runs")
 _ap.add_argument("--study", action="store_true", help="also run the settings study (~10 min)")
 _ap.add_argument("--skip-10k", action="store_true", help="skip the sparse fit of 10,000 x 144 motions")
+_ap.add_argument("--sparse-only", type=int, default=None, metavar="FULL_LOO",
+                 help="only the sparse sections; FULL_LOO: the full model's 1000-point 1-NN errors "
+                 "measured by a full run (the comparison the target needs)")
 _ap.add_argument("--threads", type=int, default=1, help="BLAS threads if not set in the env")
 _ap.add_argument("--out", default=None, help="results file (default benchmarks/results/gplvm.md)")
 ARGS = _ap.parse_args()
@@ -267,6 +270,10 @@ def main() -> None:
     )
     out()
 
+    if ARGS.sparse_only is not None:
+        sparse_sections(out, ARGS.sparse_only)
+        finish(out, lines)
+        return
     # ------------------------------------------------------------------ oil_100
     out(f"## oil_100 (100 x 12), {ARGS.runs} runs, iteration cap {ARGS.cap}")
     out()
@@ -362,22 +369,33 @@ def main() -> None:
                             f"{loo_nn_errors(o['latent'], lab1k)} vs {loo_nn_errors(g['latent'], lab1k)}; "
                             f"log post {o['log_post']:.1f} vs {g['log_post']:.1f}",
                             g["time"] / o["time"] >= 5.0))
-        full_loo = loo_nn_errors(o["latent"], lab1k)
+        sparse_sections(out, loo_nn_errors(o["latent"], lab1k))
+    out()
+    rest(out, rows, lines, (y100, lab100, y1k, lab1k))
+
+
+def sparse_sections(out, full_loo: int) -> None:
+    """The sparse model on oil-flow 1000 (against the full model's errors) and at scale."""
+    y1k = np.loadtxt(OIL / "DataTrn.txt")
+    lab1k = np.loadtxt(OIL / "DataTrnLbls.txt").argmax(axis=1)
+    if True:
         t = time.perf_counter()
         sp = GPLVM.fit(y1k, inducing=gplvm.SPARSE_INDUCING, max_iters=ARGS.cap_1000)
         t_sp = time.perf_counter() - t
         sp_loo = loo_nn_errors(sp.latent, lab1k)
         out()
-        out(f"Sparse (DTC, {gplvm.SPARSE_INDUCING} inducing points, same start, cap {ARGS.cap_1000}): "
+        out(f"Sparse (DTC + trace term, {gplvm.SPARSE_INDUCING} inducing points, PCA start, "
+            f"cap {ARGS.cap_1000}): "
             f"{t_sp:.1f} s, {sp.info['iterations']}/{sp.info['evaluations']} iterations/evaluations, "
-            f"DTC log post {sp.log_posterior():.2f}, latent 1-NN errors {sp_loo} "
-            f"(full model above: {full_loo})")
+            f"sparse log post {sp.log_posterior():.2f}, latent 1-NN errors {sp_loo} "
+            f"(full model: {full_loo})")
         TARGETS.append(("sparse GPLVM on oil-flow 1000: latent 1-NN errors within 1 of the full model's",
                         f"{sp_loo} vs {full_loo}", sp_loo <= full_loo + 1))
     out()
 
     # ------------------------------------------------------------------ the sparse model at scale
-    out("## Sparse GPLVM (DTC) at scale, and where it takes over")
+    now = datetime.datetime.now().astimezone().isoformat(timespec="seconds")
+    out(f"## Sparse GPLVM (DTC + trace term) at scale, and where it takes over ({now}, load {load_avg()})")
     out()
     out("Time of one evaluation of the objective and its gradient (median of 3), full vs sparse "
         f"({gplvm.SPARSE_INDUCING} inducing points), oil-flow rows repeated with noise, 12-D:")
@@ -414,8 +432,14 @@ def main() -> None:
         out(f"- variance image 150 x 150 on it: {grid_t * 1e3:.1f} ms; blend weights at one point: "
             f"{w_t * 1e3:.2f} ms")
         TARGETS.append(("sparse GPLVM: 10,000 motions x 144-D in under 2 minutes on one core",
-                        f"{t10k:.1f} s", t10k < 120.0))
+                        f"{t10k:.1f} s, {m10k.info['iterations']} iterations ({m10k.info['message']})",
+                        t10k < 120.0))
     out()
+
+
+def rest(out, rows, lines, data) -> None:
+    """The synthesis-sized sections, the weights and the settings study."""
+    y100, lab100, y1k, lab1k = data
 
     # ------------------------------------------------------------------ synthesis-sized data
     y40 = structured_40x144()
@@ -490,6 +514,10 @@ def main() -> None:
             out("| " + " | ".join(cells) + " |")
         out()
 
+    finish(out, lines)
+
+
+def finish(out, lines) -> None:
     if TARGETS:
         out("## Targets (issue 19), printed by the script")
         out()
