@@ -74,13 +74,14 @@ compact bump c_i, c_i(r_i) = 1, which keeps sum s = 1) rather than dropping the 
 Sparse model (many motions)
 ---------------------------
 ``fit(inducing=M)`` replaces the N x N covariance by the DTC approximation through M inducing points
-(Lawrence 2007), optimised together with the latent points: one step costs N M^2 + N M D instead of
-N^3, so 10,000 motions train in the time 1000 took.  ``inducing="auto"`` (the default) keeps the exact
+(Lawrence 2007) plus Titsias' (2009) trace term, optimised together with the latent points: one step
+costs N M^2 + N M D instead of N^3 (7x cheaper at 1000 rows, 20x at 2000 with M = 150; measured in
+benchmarks/results/gplvm.md).  ``inducing="auto"`` (the default) keeps the exact
 model up to ``SPARSE_ABOVE`` rows.  predict, weights (the DTC posterior mean), variance_grid,
 project and the file (version 2, with ``inducing``) all work on it.
 
 References: N. D. Lawrence, NIPS 2004; JMLR 6 (2005) 1783-1816; "Learning for larger datasets with the
-Gaussian process latent variable model", AISTATS 2007.
+Gaussian process latent variable model", AISTATS 2007; M. Titsias, AISTATS 2009.
 """
 
 from __future__ import annotations
