@@ -511,7 +511,8 @@ def save_predictor(predictor: Predictor, fh) -> None:
     np.savez(fh, library=np.frombuffer(buf.getvalue(), np.uint8), kernels=np.array(json.dumps(kernels)))
 
 
-def load_predictor(path: str) -> Predictor:
+def load_predictor(path) -> Predictor:
+    """The predictor a sweep folder holds (a path, or a binary file object of predictor.npz)."""
     from ..synthesis.predict import LayoutKernel
 
     try:
@@ -561,8 +562,17 @@ def run_chunk(spec: SweepSpec, predictor: Predictor, out_dir: str, chunk: int,
               stamp: str | None = None) -> int:
     """Evaluate one chunk into its CSV (atomically, after a first line with the plan's stamp);
     returns its number of designs."""
+    write_chunk(out_dir, chunk, chunk_csv(spec, predictor, chunk, stamp or plan_stamp(out_dir)))
+    return len(spec.chunk_range(chunk))
+
+
+def chunk_csv(spec: SweepSpec, predictor: Predictor, chunk: int, stamp: str) -> bytes:
+    """One chunk's file, byte for byte: the plan's stamp line, then its CSV rows in design order.
+
+    Separate from writing it, so a remote worker (``sweep --scheduler``) can compute a chunk and
+    hand it back to the one process that writes the folder."""
     buf = io.StringIO()
-    buf.write(f"{PLAN_LINE}{stamp or plan_stamp(out_dir)}\n")
+    buf.write(f"{PLAN_LINE}{stamp}\n")
     writer = csv.writer(buf, lineterminator="\n")
     rng = spec.chunk_range(chunk)
     designs = [spec.design(i) for i in rng]
@@ -571,8 +581,12 @@ def run_chunk(spec: SweepSpec, predictor: Predictor, out_dir: str, chunk: int,
         rows[d.index] = format_row(evaluate(predictor, d, spec.fps))
     for i in rng:
         writer.writerow(rows[i])
-    write_bytes(chunk_path(out_dir, chunk), buf.getvalue().encode())
-    return len(rng)
+    return buf.getvalue().encode()
+
+
+def write_chunk(out_dir: str, chunk: int, data: bytes) -> None:
+    """Store a finished chunk's file (atomically: a chunk file exists only when complete)."""
+    write_bytes(chunk_path(out_dir, chunk), data)
 
 
 def pending_chunks(spec: SweepSpec, out_dir: str) -> list[int]:
