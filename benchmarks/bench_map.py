@@ -37,9 +37,9 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
-from ingress_addon.cli.train import load_entries  # noqa: E402
 from ingress_addon.core.map import blas, gplvm  # noqa: E402
 from ingress_addon.core.map import motion_map as mm  # noqa: E402
+from ingress_addon.core.map.training import load_entries  # noqa: E402
 from ingress_addon.core.plot import map_raster  # noqa: E402
 
 TRAIN_BUDGET_S = 1.0

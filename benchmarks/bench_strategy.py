@@ -32,10 +32,10 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 from scipy.stats import spearmanr  # noqa: E402
 
-from ingress_addon.cli.train import load_entries  # noqa: E402
 from ingress_addon.core.io.capture import load_capture, read_sidecar  # noqa: E402
 from ingress_addon.core.map import gplvm  # noqa: E402
 from ingress_addon.core.map import motion_map as mm  # noqa: E402
+from ingress_addon.core.map.training import load_entries  # noqa: E402
 
 
 def loo_1nn(x: np.ndarray, labels: list[str]) -> float:

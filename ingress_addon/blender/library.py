@@ -56,6 +56,7 @@ from ..core.feature.events import check_events, detect_events
 from ..core.io.capture import Capture, CaptureError, list_motion_files, load_capture
 from ..core.io.units import Offset
 from ..core.io.units import placement_matrix as core_placement
+from ..core.map.training import check_event_source, chosen_events
 
 MARKER_PATTERN = re.compile(r"^\s*E([1-8])(?![0-9])")
 SOURCE_PROP = "ingress_source"
@@ -659,20 +660,17 @@ def _context_for(scene: bpy.types.Scene):
     return {"scene": scene, "view_layer": view_layer, "collection": scene.collection}
 
 
-EVENT_SOURCES = ("detect", "sidecar", "auto")
-
-
 def _sidecar_events(capture: Capture, events: str):
-    """An EventResult from the file's sidecar when asked for (``sidecar``, or ``auto`` with all 8),
-    else None (the detection is kept); a missing or out-of-range sidecar event is a problem."""
-    side = (capture.sidecar or {}).get("events") or {}
-    complete = all(isinstance(side.get(e), int) for e in EVENTS)
-    if events == "detect" or (events == "auto" and not complete):
+    """An EventResult from the file's sidecar when asked for (core.map.training.chosen_events, as
+    ``train --events``), else None (the detection is kept); a missing or out-of-range sidecar event
+    is a problem, as after a hand edit."""
+    chosen = chosen_events(capture, events)
+    if not chosen.from_sidecar:
         return None
     from ..core.feature.events import EventResult
 
-    frames = {e: (int(side[e]) if isinstance(side.get(e), int) else None) for e in EVENTS}
-    problems = [] if side else [f"{capture.file_name}: its sidecar gives no events"]
+    frames = chosen.frames
+    problems = [f"{capture.file_name}: {p}" for p in chosen.problems]
     problems += check_events(frames, capture.clip.frames)
     return EventResult(frames, {e: 1.0 for e in EVENTS if frames[e] is not None}, problems,
                        fps=capture.clip.fps)
@@ -764,8 +762,10 @@ def import_motions(
     progress: optional ``progress(done, total)`` called as files are checked (first half of the
     count) and imported (second half).
     """
-    if events not in EVENT_SOURCES:
-        raise LibraryError(f"events must be one of {', '.join(EVENT_SOURCES)}, got {events!r}")
+    try:
+        check_event_source(events)
+    except ValueError as exc:
+        raise LibraryError(str(exc)) from None
     scene = _scene_of(context_or_scene)
     if layout is None and hasattr(scene, "ingress"):
         from . import props

@@ -26,30 +26,17 @@ failure; an output that is one of the input files or an input's sidecar is refus
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
-import time
-from dataclasses import dataclass, field
 
 from ..core import limits
 from ..core.atomic import probe_writable, refuse_clobber, write_all
-from ..core.body.skeleton import EVENTS
 from ..core.car import layout as core_layout
-from ..core.io.capture import CaptureError, list_motion_files, load_capture
-from ..core.map.motion_map import (
-    DEFAULT_MAX_ITERS,
-    DEFAULT_RESTARTS,
-    MotionEntry,
-    MotionMap,
-    build_training_set,
-    entry_from_motion,
-)
-from ..core.map.motion_map import train_map as core_train_map
+from ..core.io.capture import CaptureError, list_motion_files
+from ..core.map.motion_map import DEFAULT_MAX_ITERS, DEFAULT_RESTARTS, MotionMap
+from ..core.map.training import EVENT_SOURCES, model_record, train_files
 from ..core.plot import map_raster
 from . import CliError, warn
-
-EVENT_SOURCES = ("detect", "sidecar", "auto")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -81,89 +68,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="marker map for C3D trials whose marker set is not recognised")
 
 
-@dataclass
-class TrainResult:
-    motion_map: MotionMap
-    warnings: list[str] = field(default_factory=list)
-    read_seconds: float = 0.0
-    """Reading the files, detecting events, computing features."""
-    train_seconds: float = 0.0
-    exemplars: dict = field(default_factory=dict)
-    """{motion id: synthesis Exemplar} (None where a motion cannot be synthesised from)."""
-
-
-def _stamp(events: dict) -> str:
-    text = json.dumps({e: events.get(e) for e in EVENTS}, sort_keys=True)
-    return hashlib.sha1(text.encode()).hexdigest()[:12]
-
-
-def _motion_ids(files: list[str]) -> list[str]:
-    """File names as ids; the path as given where two files share a name."""
-    names = [os.path.basename(f) for f in files]
-    return [n if names.count(n) == 1 else f for n, f in zip(names, files)]
-
-
-def load_entries(files: list[str], *, layout: core_layout.Layout | None = None, events: str = "detect",
-                 unit: str | None = None, up: str | None = None,
-                 exemplars: dict | None = None, marker_map: str | None = None) -> list[MotionEntry]:
-    """One training candidate per file; CaptureError / MapInputError name the file.
-
-    ``exemplars``: a dict to fill with {motion id: synthesis Exemplar} of the motions that could be
-    used (what the model file embeds so that ``synthesize`` works from it)."""
-    if events not in EVENT_SOURCES:
-        raise CliError(f"--events must be one of {', '.join(EVENT_SOURCES)}, got {events!r}")
-    entries = []
-    for path, motion_id in zip(files, _motion_ids(files)):
-        capture = load_capture(path, layout=layout, unit=unit, up=up, detect=events != "sidecar",
-                               marker_map=marker_map)
-        side = (capture.sidecar or {}).get("events") or {}
-        side_complete = all(side.get(e) is not None for e in EVENTS)
-        problems: list[str] = []
-        if events == "sidecar" or (events == "auto" and side_complete):
-            frames = {e: side.get(e) for e in EVENTS}
-            if not side:
-                problems.append("its sidecar gives no events")
-        else:
-            frames = dict(capture.events.frames)
-            problems.extend(str(p) for p in capture.events.problems)
-        entries.append(entry_from_motion(motion_id, capture.motion, frames, label=capture.strategy,
-                                         layout=capture.layout.name, stamp=_stamp(frames),
-                                         problems=problems, source=os.path.abspath(path),
-                                         car_layout=capture.layout))
-        if exemplars is not None and not problems and entries[-1].feature is not None:
-            exemplars[motion_id] = synthesis_exemplar(capture, motion_id, frames)
-    return entries
-
-
-def synthesis_exemplar(capture, motion_id: str, frames: dict):
-    """The capture as a synthesis exemplar, or None when it lacks a canonical joint (arms, crown)."""
-    from ..core.synthesis.synthesizer import SynthesisError, exemplar_from_motion
-
-    stature = ((capture.sidecar or {}).get("subject") or {})
-    stature = stature.get("stature") if isinstance(stature, dict) else None
-    try:
-        return exemplar_from_motion(capture.motion, frames, capture.layout, motion_id=motion_id,
-                                    label=capture.strategy, subject=capture.subject, stature=stature)
-    except SynthesisError:
-        return None
-
-
-def train_files(files: list[str], *, seed: int = 0, max_iters: int = DEFAULT_MAX_ITERS,
-                layout: core_layout.Layout | None = None, events: str = "detect", unit: str | None = None,
-                up: str | None = None, callback=None, restarts: int = DEFAULT_RESTARTS,
-                marker_map: str | None = None) -> TrainResult:
-    """Read the files and train a map (the API behind the command); ``warnings`` are the map's:
-    motions left out, identical motions, and the fit's (degenerate data, not converged)."""
-    start = time.perf_counter()
-    exemplars: dict = {}
-    ts = build_training_set(load_entries(files, layout=layout, events=events, unit=unit, up=up,
-                                         exemplars=exemplars, marker_map=marker_map))
-    read = time.perf_counter()
-    mmap = core_train_map(ts, seed=seed, max_iters=max_iters, callback=callback, restarts=restarts)
-    return TrainResult(mmap, list(mmap.warnings), read - start, time.perf_counter() - read,
-                       exemplars=exemplars)
-
-
 def _check_output(path: str, what: str) -> str:
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
@@ -172,16 +76,6 @@ def _check_output(path: str, what: str) -> str:
         raise CliError(f"{path}: is a folder, expected a file name for the {what}")
     probe_writable(path)
     return os.path.abspath(path)
-
-
-def model_record(mmap: MotionMap, exemplars: dict | None = None) -> dict:
-    """The model file's record: the map, plus its motions for synthesis when all of them have one."""
-    record = mmap.to_dict()
-    if exemplars and all(exemplars.get(i) is not None for i in mmap.ids):
-        from ..core.synthesis.synthesizer import SynthesisModel
-
-        record = SynthesisModel(mmap, [exemplars[i] for i in mmap.ids]).to_dict()
-    return record
 
 
 def write_outputs(mmap: MotionMap, out: str, png: str | None = None, *, size: int = 400,
