@@ -6,7 +6,7 @@ Run with a bpy environment (one per Blender version)::
 
 Both sides import the same files into a fresh factory scene, in the same process, alternating run by
 run.  Baseline: `bpy.ops.import_anim.bvh` per file (the settings the library uses: scale 0.01,
-Y up, native rotation modes).  Library: `library.import_motions(scene, [folder])` -- core checks
+Y up, native rotation modes).  Library: `library_import.import_motions(scene, [folder])` -- core checks
 of every file first (parse, mapping, units, sidecar, event detection), then the same Blender
 importer, armature reuse (duplicate armatures deleted), metadata, events, markers.  The goal of the
 issue is a ratio library / baseline <= 1.5 (a benchmark, not a timed test).  Writes
@@ -57,15 +57,15 @@ def baseline(files: list[str], keep_small: bool = False) -> float:
 
 
 def ours(folder: str) -> tuple[float, float, int]:
-    from ingress_addon.blender import library
+    from ingress_addon.blender import library_import
 
     bpy.ops.wm.read_homefile(app_template="")
     t0 = time.perf_counter()
     with _quiet():
-        actions = library.import_motions(bpy.context.scene, [folder])
+        actions = library_import.import_motions(bpy.context.scene, [folder])
     total = time.perf_counter() - t0
     t1 = time.perf_counter()
-    library.check_files([folder])
+    library_import.check_files([folder])
     checks = time.perf_counter() - t1
     return total, checks, len(actions)
 
@@ -139,7 +139,7 @@ def main() -> int:
         "|---|---:|---:|---|",
         f"| Blender importer alone (`import_anim.bvh`) | {mb:.3f} | {1000 * mb / len(files):.1f} | "
         + ", ".join(f"{t:.3f}" for t in base_t) + " |",
-        f"| library.import_motions (all of it) | {mo:.3f} | {1000 * mo / len(files):.1f} | "
+        f"| library_import.import_motions (all of it) | {mo:.3f} | {1000 * mo / len(files):.1f} | "
         + ", ".join(f"{t:.3f}" for t in our_t) + " |",
         f"| of which: core checks (parse, map, units, sidecar, events) | {mc:.3f} | "
         f"{1000 * mc / len(files):.1f} | " + ", ".join(f"{t:.3f}" for t in check_t) + " |",

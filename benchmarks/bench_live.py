@@ -56,7 +56,7 @@ def main() -> int:
     import bpy
 
     import ingress_addon
-    from ingress_addon.blender import library, map_model, ops_predict, ops_synthesis, props
+    from ingress_addon.blender import library_import, map_model, ops_predict, ops_synthesis, props
     from ingress_addon.core.car.layout import PRESETS
 
     if args.collisions:
@@ -66,7 +66,7 @@ def main() -> int:
         scene = bpy.context.scene
         files = [str(f) for f in sorted((ROOT / "sample_data" / "clips").glob("*.bvh"))[::args.step]]
         t0 = time.perf_counter()
-        library.import_motions(scene, files)
+        library_import.import_motions(scene, files)
         t1 = time.perf_counter()
         assert bpy.ops.ingress.train_map() == {"FINISHED"}
         t2 = time.perf_counter()

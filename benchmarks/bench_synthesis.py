@@ -144,13 +144,13 @@ def scene_speed(step: int = 4, repeats: int = 20) -> dict:
     import bpy
 
     import ingress_addon
-    from ingress_addon.blender import library, map_model, ops_synthesis
+    from ingress_addon.blender import library_import, map_model, ops_synthesis
 
     ingress_addon.register()
     try:
         scene = bpy.context.scene
         files = [str(f) for f in sorted((ROOT / "sample_data" / "clips").glob("*.bvh"))[::step]]
-        library.import_motions(scene, files)
+        library_import.import_motions(scene, files)
         bpy.ops.ingress.train_map()
         mmap = map_model.load_map(scene)
         ops_synthesis.settings(scene).live = True

@@ -12,7 +12,7 @@ MODULE_NAMES: tuple[str, ...] = (
     "props",
     "ops_mockup",
     "ui",
-    "library", "ops_import", "ops_scene_action", "ui_library",
+    "library_props", "motion_events", "ops_import", "ops_scene_action", "ui_library",
     "map_model", "ops_train", "ops_map", "ui_map",
     "ops_synthesis", "ui_synthesis",
     "ops_predict",

@@ -24,7 +24,7 @@ API (used by the operators, the panel, the batch commands and the tests)::
     fit_warnings(scene) -> list[str]           (what makes the stored map doubtful, in words)
 
 Features: ``gather_entries`` reads each motion's joint positions from its action's F-curves
-(``library.motion_positions``: the core's forward kinematics, core/body/kinematics.py, the same code
+(``motion_read.motion_positions``: the core's forward kinematics, core/body/kinematics.py, the same code
 that reads a BVH file) and its layout, so the feature is in the car's frame (core/feature/features.py).
 """
 
@@ -235,7 +235,7 @@ def gather_entries(scene: Any) -> list[MotionEntry]:
     with ``problems`` set, so that the training set leaves them out with a warning naming them.
     """
     from ..core.map.motion_map import entry_from_motion
-    from . import library
+    from . import library, motion_read
 
     out = []
     used: set[tuple] = set()
@@ -258,7 +258,7 @@ def gather_entries(scene: Any) -> list[MotionEntry]:
                                    common["source"]))
             continue
         try:
-            motion = library.motion_positions(action)
+            motion = motion_read.motion_positions(action)
         except library.LibraryError as exc:
             out.append(MotionEntry(action.name, None, common["label"], common["layout"], common["stamp"],
                                    (str(exc),), None, common["source"]))

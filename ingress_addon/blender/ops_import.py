@@ -1,7 +1,7 @@
 """Operators of the motion library: import, set active, re-detect events, sync from markers, remove.
 
-Thin wrappers over library.py: they gather properties, call one API function, report (errors
-name the file) and let Blender push the undo step.
+Thin wrappers over the library modules (library_import, motion_events, active_motion): they gather
+properties, call one API function, report (errors name the file) and let Blender push the undo step.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from bpy_extras.io_utils import ImportHelper
 
 from ..core.car import layout as core_layout
 from ..core.car.layout import LayoutError
-from . import library
+from . import active_motion, library, library_import, motion_events
 
 UNIT_ITEMS = [
     ("AUTO", "Detect", "Detect the unit from the skeleton's standing height", 0),
@@ -146,7 +146,7 @@ class INGRESS_OT_import_motions(bpy.types.Operator, ImportHelper):
             wm.progress_update(done)
 
         try:
-            actions = library.import_motions(
+            actions = library_import.import_motions(
                 context, paths, layout=layout,
                 unit=None if self.unit == "AUTO" else self.unit,
                 up=None if self.up_axis == "AUTO" else self.up_axis,
@@ -185,7 +185,7 @@ class INGRESS_OT_set_active_motion(bpy.types.Operator):
             self.report({"ERROR"}, f"'{self.action}' is not a library motion")
             return {"CANCELLED"}
         try:
-            library.set_active_motion(context.scene, action)
+            active_motion.set_active_motion(context.scene, action)
         except library.LibraryError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -215,7 +215,7 @@ class INGRESS_OT_redetect_events(bpy.types.Operator):
         flagged = 0
         for action in targets:
             try:
-                result = library.redetect_events(action)
+                result = motion_events.redetect_events(action)
             except (library.LibraryError, ValueError) as exc:
                 self.report({"ERROR"}, f"{action.name}: {exc}")
                 return {"CANCELLED"}
@@ -237,7 +237,7 @@ class INGRESS_OT_sync_events_from_markers(bpy.types.Operator):
         return _active_action(context) is not None
 
     def execute(self, context):
-        changed = library.sync_events_from_markers(context.scene)
+        changed = motion_events.sync_events_from_markers(context.scene)
         action = _active_action(context)
         self.report({"INFO"}, "Events updated from the markers" if changed
                     else "Events already match the markers")
@@ -274,7 +274,7 @@ class INGRESS_OT_set_motion_offset(bpy.types.Operator):
         import math
 
         action = _active_action(context)
-        result = library.set_motion_offset(action, (*self.offset, math.degrees(self.yaw)))
+        result = active_motion.set_motion_offset(action, (*self.offset, math.degrees(self.yaw)))
         if result is not None and result.problems:
             self.report({"WARNING"}, f"{action.name}: {result.problems[0]}")
         return {"FINISHED"}
@@ -294,7 +294,7 @@ class INGRESS_OT_remove_motion(bpy.types.Operator):
     def execute(self, context):
         action = _active_action(context)
         name = action.name
-        library.remove_motion(action)
+        library_import.remove_motion(action)
         self.report({"INFO"}, f"Removed motion '{name}'")
         return {"FINISHED"}
 

@@ -43,7 +43,7 @@ from ..core.car.clearance import min_clearance
 from ..core.car.layout import LayoutError
 from ..core.synthesis import predict as core_predict
 from ..core.synthesis.synthesizer import SynthesisError
-from . import library, live, map_model, ops_synthesis, props, rig_writer
+from . import library, live, map_model, motion_read, ops_synthesis, props, rig_writer
 from .ui import SubPanel, _wrap
 
 PREDICT_PROP = "ingress_prediction"
@@ -140,7 +140,7 @@ def scene_predictor() -> core_predict.Predictor:
     captured = []
     for action in library.usable_actions():
         try:
-            motion = library.motion_positions(action)
+            motion = motion_read.motion_positions(action)
         except library.LibraryError as exc:
             raise PredictSceneError(str(exc)) from None
         missing = [j for j in JOINTS if j not in motion.joints]

@@ -22,7 +22,7 @@ from ..core.body.angles import AngleError, joint_angles
 from ..core.car.clearance import ClearanceError, ClearanceTable, clearance_table
 from ..core.review.clip import VIEWS, ReviewError, ReviewMotion
 from ..core.review.report import DEFAULT_MARGIN, ReportError, write_report
-from . import library, props
+from . import library, motion_read, props
 from . import render as review_render
 
 WORST_MARKER = review_render.WORST_MARKER
@@ -82,7 +82,7 @@ def settings(scene: Any) -> INGRESS_PG_review:
 def review_motion(action: bpy.types.Action) -> ReviewMotion:
     """A library motion (positions from its F-curves, events, layout, stature) for review."""
     ing = action.ingress
-    motion = library.motion_positions(action)
+    motion = motion_read.motion_positions(action)
     events = library.event_frames(action)
     return ReviewMotion(positions=motion.positions, joints=tuple(motion.joints), fps=float(ing.fps),
                         stature=float(ing.stature) or 1.75, layout=library.action_layout(action),
@@ -95,7 +95,7 @@ _cache: dict[str, tuple[tuple, ClearanceTable, dict]] = {}
 def _key(action: bpy.types.Action) -> tuple:
     ing = action.ingress
     return (ing.event_version, tuple(ing.placement), ing.layout_json, ing.frames, ing.stature,
-            len(library.action_fcurves(action)))
+            len(motion_read.action_fcurves(action)))
 
 
 def active_action(scene: Any) -> bpy.types.Action | None:

@@ -39,7 +39,7 @@ from ..core.car.layout import LayoutError
 from ..core.map.blas import single_blas_thread
 from ..core.synthesis import synthesizer as core_synthesis
 from ..core.synthesis.synthesizer import SynthesisError, SynthesisResult
-from . import library, live, map_model, props, rig_writer
+from . import library, live, map_model, motion_events, motion_read, props, rig_writer
 from . import manikin as manikin_scene
 
 SYNTH_PROP = "ingress_synthesis"
@@ -147,7 +147,7 @@ def scene_exemplars(scene, mmap) -> list:
             raise SynthesisSceneError(f"motion '{motion_id}' of the map is not in the library: "
                                       "retrain the map")
         try:
-            motion = library.motion_positions(action)
+            motion = motion_read.motion_positions(action)
             ex = core_synthesis.exemplar_from_motion(
                 motion, library.event_frames(action), library.action_layout(action), motion_id=motion_id,
                 label=action.ingress.strategy, subject=action.ingress.subject,
@@ -326,7 +326,7 @@ def scene_for_result(scene, result: SynthesisResult, target: Manikin, layout) ->
     scene.frame_start, scene.frame_end = 1, result.motion.frames
     scene.render.fps = int(round(result.motion.fps))
     for event, frame in result.event_frames.items():
-        scene.timeline_markers.new(library.marker_name(event), frame=int(frame) + 1)
+        scene.timeline_markers.new(motion_events.marker_name(event), frame=int(frame) + 1)
     return ob
 
 

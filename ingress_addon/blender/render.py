@@ -38,7 +38,8 @@ from ..core.car.layout import Layout
 from ..core.review import clip as review
 from . import manikin as manikin_scene
 from . import mockup_scene
-from .library import action_fcurves, marker_name
+from .motion_events import marker_name
+from .motion_read import action_fcurves
 
 BODY_COLLECTION = "Ingress Review Body"
 TAG_BODY = "ingress_review_body"

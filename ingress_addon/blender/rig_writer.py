@@ -25,7 +25,7 @@ from ..core.body.manikin import Manikin, ManikinError
 from ..core.body.pose_fit import segment_rotations
 from ..core.body.skeleton import JOINTS
 from ..core.io.naming import MappingError, map_skeleton
-from . import library
+from . import library, motion_read
 
 END = " (end)"
 
@@ -255,14 +255,14 @@ def write_action(rig: RigTarget, positions: np.ndarray, name: str, *, action=Non
     co[:, 1::2] = np.array(columns)
     for fc, row in zip(curves, co):
         _set_keys(fc, row)
-    library._assign_action(ob, action)
+    library.assign_action(ob, action)
     return action
 
 
 def action_positions(rig: RigTarget, action, frames: np.ndarray) -> np.ndarray:
     """(F, joints, 3) world joint positions of the rig under the action, by numpy FK of its keys
-    (library.pose_points)."""
-    pts = library.pose_points(rig.ob, action, frames)
+    (motion_read.pose_points)."""
+    pts = motion_read.pose_points(rig.ob, action, frames)
     world = np.array(rig.ob.matrix_world)
     arm = np.stack([pts[rig.joints[j]] for j in JOINTS], axis=1)
     return arm @ world[:3, :3].T + world[:3, 3]

@@ -138,11 +138,11 @@ def save_blend(bpy, path: Path) -> None:
                 leftover.unlink()
 
 
-def import_with_progress(library, scene, files: list[str], progress) -> list:
-    """library.import_motions with its progress hook (checking, then importing), quietly."""
+def import_with_progress(library_import, scene, files: list[str], progress) -> list:
+    """library_import.import_motions with its progress hook (checking, then importing), quietly."""
     with quiet_stdout() as real:
         progress.stream = real
-        actions = library.import_motions(scene, files, progress=progress)
+        actions = library_import.import_motions(scene, files, progress=progress)
     return actions
 
 
@@ -171,7 +171,7 @@ def step_library_map(args: argparse.Namespace, out: Path, report: dict) -> None:
 
     files = list_motion_files([str(clips)])
     with blender_session() as bpy:
-        from ..blender import library, mockup_scene, ops_train, props
+        from ..blender import library_import, mockup_scene, ops_train, props
         from ..core.plot import map_raster
 
         bpy.ops.wm.read_homefile(use_empty=True)
@@ -180,7 +180,7 @@ def step_library_map(args: argparse.Namespace, out: Path, report: dict) -> None:
         props.store_layout(scene, layout)
         mockup_scene.build_mockup(scene, props.layout_from_scene(scene))
         _add_camera_and_light(bpy, scene)
-        actions = import_with_progress(library, scene, files, ProgressLine("demo: import"))
+        actions = import_with_progress(library_import, scene, files, ProgressLine("demo: import"))
         flagged = {a.name: a.ingress.problems.splitlines() for a in actions if a.ingress.flagged}
         mmap = train_with_progress(ops_train, scene, ProgressLine("demo: train (iterations)"))
         centres = mmap.group_centres()

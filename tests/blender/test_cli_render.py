@@ -76,10 +76,10 @@ def test_render_errors_are_one_line_and_write_nothing(tmp_path):
 
 
 def test_library_motions_of_a_blend_render_and_report(tmp_path):
-    from ingress_addon.blender import library
+    from ingress_addon.blender import library_import
 
     bpy.ops.wm.read_homefile(app_template="")
-    (action,) = library.import_motions(bpy.context.scene, [str(CLIP)])
+    (action,) = library_import.import_motions(bpy.context.scene, [str(CLIP)])
     blend = tmp_path / "lib.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     name, frames, fps = action.name, action.ingress.frames, action.ingress.fps

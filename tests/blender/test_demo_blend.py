@@ -90,7 +90,7 @@ def test_names_are_read_not_cut(opened):
 
 
 def test_review_scenes_run_at_the_motions_rate_with_their_events(opened):
-    from ingress_addon.blender import library, render
+    from ingress_addon.blender import library, motion_events, render
     from ingress_addon.core.body.skeleton import EVENTS
 
     rates = {a.ingress.fps for a in library.library_actions()}
@@ -105,7 +105,7 @@ def test_review_scenes_run_at_the_motions_rate_with_their_events(opened):
         assert (scene.frame_start, first) == (1, 1) and scene.frame_end >= last
         marks = {m.name: m.frame for m in scene.timeline_markers}
         for event in EVENTS:  # the representatives are synthesised from their 8 events
-            assert first <= marks[library.marker_name(event)] <= last, (scene.name, event)
+            assert first <= marks[motion_events.marker_name(event)] <= last, (scene.name, event)
         worst = [k for k in marks if k.startswith(render.WORST_MARKER)]
         assert len(worst) == 1 and first <= marks[worst[0]] <= last
 

@@ -14,6 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import bvh_fixtures as fx  # noqa: E402
 
+from ingress_addon.blender import active_motion, library_import, motion_events, motion_read  # noqa: E402
 from ingress_addon.core.body.skeleton import EVENTS  # noqa: E402
 from ingress_addon.core.io.capture import load_capture  # noqa: E402
 
@@ -60,7 +61,7 @@ def _rest_stature(ob) -> float:
 def test_import_sample_folder(library, fresh_scene):
     scene = fresh_scene
     before = _counts()
-    actions = library.import_motions(scene, [str(CLIPS[0].parent)])
+    actions = library_import.import_motions(scene, [str(CLIPS[0].parent)])
     assert len(actions) == len(CLIPS)
     assert len(library.library_actions()) == len(CLIPS)
     subjects = {json.loads(p.with_suffix(".json").read_text())["subject"]["id"] for p in CLIPS}
@@ -81,7 +82,7 @@ def test_import_sample_folder(library, fresh_scene):
         assert ing.problems == ""
         assert ing.armature is not None and action.use_fake_user
         capture = load_capture(ing.source_file)
-        motion = library.motion_positions(action)
+        motion = motion_read.motion_positions(action)
         assert motion.joints == capture.motion.joints
         assert np.abs(motion.positions - capture.motion.positions).max() < 1e-4
         assert library.event_frames(action) == capture.events.frames
@@ -97,15 +98,15 @@ def test_import_sample_folder(library, fresh_scene):
     assert scene.frame_start == 1 and scene.frame_end == active.ingress.frames
     markers = {m.name: m.frame for m in scene.timeline_markers}
     for e, frame in library.event_frames(active).items():
-        assert markers[library.marker_name(e)] == frame + 1
+        assert markers[motion_events.marker_name(e)] == frame + 1
 
 
 @needs_samples
 def test_frame_set_matches_numpy_fk(library, fresh_scene):
     scene = fresh_scene
-    (action,) = library.import_motions(scene, [str(CLIPS[3])])
+    (action,) = library_import.import_motions(scene, [str(CLIPS[3])])
     ob = action.ingress.armature
-    motion = library.motion_positions(action)
+    motion = motion_read.motion_positions(action)
     mapping = json.loads(action.ingress.mapping_json)["joints"]
     for frame in (0, motion.frames // 2, motion.frames - 1):
         scene.frame_set(1 + frame)
@@ -122,7 +123,7 @@ def test_frame_set_matches_numpy_fk(library, fresh_scene):
 
 def test_cmu_clip(library, fresh_scene, cmu_path):
     scene = fresh_scene
-    (action,) = library.import_motions(scene, [str(cmu_path)])
+    (action,) = library_import.import_motions(scene, [str(cmu_path)])
     ing = action.ingress
     assert ing.fps == 120.0 and ing.frames == 210
     assert scene.render.fps == 120 and scene.render.fps_base == pytest.approx(1.0)
@@ -134,7 +135,7 @@ def test_cmu_clip(library, fresh_scene, cmu_path):
           f"{ing.stature:.3f} m (armature rest pose {height:.3f} m)")
     assert 1.4 <= height <= 2.0
     capture = load_capture(cmu_path)
-    motion = library.motion_positions(action)
+    motion = motion_read.motion_positions(action)
     assert np.abs(motion.positions - capture.motion.positions).max() < 1e-4
     # metres, Z up: the head is over the pelvis, 1.2-1.8 m up while running upright (it ducks later)
     head, pelvis = motion.joint("head"), motion.joint("pelvis")
@@ -152,34 +153,34 @@ def test_same_skeleton_reuses_the_armature(library, fresh_scene, tmp_path):
     b = fx.write(tmp_path / "walk_b.bvh", fx.person_bvh(frames=50, walk=(0.2, 1.4)))
     other = fx.write(tmp_path / "mm.bvh", fx.person_bvh(frames=20, unit=0.001))
     n_arm = len(bpy.data.armatures)
-    first = library.import_motions(fresh_scene, [str(a), str(b)])
+    first = library_import.import_motions(fresh_scene, [str(a), str(b)])
     assert len(bpy.data.armatures) == n_arm + 1
     assert first[0].ingress.armature == first[1].ingress.armature
     # same bones, same offsets in metres: also the same skeleton when written in millimetres
-    (third,) = library.import_motions(fresh_scene, [str(other)])
+    (third,) = library_import.import_motions(fresh_scene, [str(other)])
     assert third.ingress.armature == first[0].ingress.armature
     assert len(bpy.data.armatures) == n_arm + 1
     # a different skeleton gets its own armature
     longer = fx.write(tmp_path / "other.bvh", fx.person_bvh(scheme="mixamo"))
-    (fourth,) = library.import_motions(fresh_scene, [str(longer)])
+    (fourth,) = library_import.import_motions(fresh_scene, [str(longer)])
     assert fourth.ingress.armature != first[0].ingress.armature
     assert len(bpy.data.armatures) == n_arm + 2
     # every motion still plays correctly on the shared armature
     for action, path in ((first[0], a), (first[1], b), (third, other)):
-        library.set_active_motion(fresh_scene, action)
+        active_motion.set_active_motion(fresh_scene, action)
         assert action.ingress.armature.animation_data.action == action
         core = load_capture(path).motion
-        assert np.abs(library.motion_positions(action).positions - core.positions).max() < 1e-4
+        assert np.abs(motion_read.motion_positions(action).positions - core.positions).max() < 1e-4
 
 
 def test_offset_and_placement(library, fresh_scene, tmp_path):
     path = fx.write(tmp_path / "lifted.bvh", fx.person_bvh(lift=0.3, walk=(0.0, -1.0), start=(0, 0, 0)))
-    (action,) = library.import_motions(fresh_scene, [str(path)], offset=(0.5, -0.2, 0.0, 90.0))
+    (action,) = library_import.import_motions(fresh_scene, [str(path)], offset=(0.5, -0.2, 0.0, 90.0))
     core = load_capture(path, offset=(0.5, -0.2, 0.0, 90.0)).motion
     ob = action.ingress.armature
     placement = np.array(action.ingress.placement).reshape(4, 4)
     assert np.array(ob.matrix_world) == pytest.approx(placement, abs=1e-6)
-    assert np.abs(library.motion_positions(action).positions - core.positions).max() < 1e-4
+    assert np.abs(motion_read.motion_positions(action).positions - core.positions).max() < 1e-4
     conv = json.loads(action.ingress.conversion_json)
     assert conv["facing_turns"] == 2 and conv["ground_shift"] == pytest.approx(-0.32, abs=0.02)
 
@@ -189,14 +190,14 @@ def test_offset_and_placement(library, fresh_scene, tmp_path):
 def test_metadata_survives_save_and_reload(library, fresh_scene, tmp_path, cmu_path):
     scene = fresh_scene
     walk = fx.write(tmp_path / "walk.bvh", fx.person_bvh())
-    actions = library.import_motions(scene, [str(cmu_path), str(walk)], strategy="test label")
-    library.set_active_motion(scene, actions[0])
-    library.set_event(actions[0], "foot1_land", 150)
+    actions = library_import.import_motions(scene, [str(cmu_path), str(walk)], strategy="test label")
+    active_motion.set_active_motion(scene, actions[0])
+    motion_events.set_event(actions[0], "foot1_land", 150)
     before = {a.name: (a.ingress.source_file, a.ingress.fps, a.ingress.frames, a.ingress.strategy,
                        library.event_frames(a), a.ingress.event_version, a.ingress.problems,
                        a.ingress.armature.name, tuple(a.ingress.placement), a.ingress.layout_json)
               for a in actions}
-    positions = library.motion_positions(actions[0]).positions
+    positions = motion_read.motion_positions(actions[0]).positions
     blend = tmp_path / "library.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     bpy.ops.wm.read_homefile(app_template="")
@@ -211,8 +212,8 @@ def test_metadata_survives_save_and_reload(library, fresh_scene, tmp_path, cmu_p
     active = scene.ingress.library.active_action
     assert active is not None and active.name == list(before)[0]
     assert library.event_frames(active)["foot1_land"] == 150
-    assert np.abs(library.motion_positions(active).positions - positions).max() < 1e-9
-    assert {m.name for m in scene.timeline_markers} >= {library.marker_name("foot1_land")}
+    assert np.abs(motion_read.motion_positions(active).positions - positions).max() < 1e-9
+    assert {m.name for m in scene.timeline_markers} >= {motion_events.marker_name("foot1_land")}
 
 
 # Events and markers ------------------------------------------------------------------------------------
@@ -220,10 +221,10 @@ def test_metadata_survives_save_and_reload(library, fresh_scene, tmp_path, cmu_p
 @needs_samples
 def test_markers_mirror_events_and_edits_flow_back(library, fresh_scene):
     scene = fresh_scene
-    (action,) = library.import_motions(scene, [str(CLIPS[5])])
+    (action,) = library_import.import_motions(scene, [str(CLIPS[5])])
     detected = library.event_frames(action)
     version = action.ingress.event_version
-    marker = next(m for m in scene.timeline_markers if m.name == library.marker_name("foot1_land"))
+    marker = next(m for m in scene.timeline_markers if m.name == motion_events.marker_name("foot1_land"))
     # moving a marker: the frame-change handler (or any depsgraph update) reads it back
     marker.frame += 4
     scene.frame_set(scene.frame_current)
@@ -232,7 +233,7 @@ def test_markers_mirror_events_and_edits_flow_back(library, fresh_scene):
     assert {e.name: e.edited for e in action.ingress.events}["foot1_land"]
     # an implausible edit is flagged: E3 (first foot lands) before E1 (it leaves)
     marker.frame = detected["foot1_off"] - 5 + 1
-    assert library.sync_events_from_markers(scene)
+    assert motion_events.sync_events_from_markers(scene)
     assert "first foot lands before it leaves the ground" in action.ingress.problems
     assert action not in library.usable_actions()
     # renaming a marker re-assigns it: "E3 ..." renamed "E5 ..." moves E5 there, E3 is missing
@@ -241,7 +242,7 @@ def test_markers_mirror_events_and_edits_flow_back(library, fresh_scene):
     assert "two markers for E5 second hip crosses door" in action.ingress.problems
     assert library.event_frames(action)["hip2_cross"] == detected["hip2_cross"]  # ambiguous: kept
     scene.timeline_markers.remove(next(m for m in scene.timeline_markers
-                                       if m.name == library.marker_name("hip2_cross")))
+                                       if m.name == motion_events.marker_name("hip2_cross")))
     bpy.ops.ingress.sync_events_from_markers()
     frames = library.event_frames(action)
     assert frames["foot1_land"] is None and frames["hip2_cross"] == detected["foot1_off"] - 5
@@ -255,22 +256,23 @@ def test_markers_mirror_events_and_edits_flow_back(library, fresh_scene):
     bpy.ops.ingress.redetect_events()
     assert library.event_frames(action) == detected
     assert action.ingress.problems == ""
-    assert sorted(m.name for m in scene.timeline_markers) == sorted(library.marker_name(e) for e in EVENTS)
+    markers = sorted(m.name for m in scene.timeline_markers)
+    assert markers == sorted(motion_events.marker_name(e) for e in EVENTS)
     # user markers are left alone
     scene.timeline_markers.new("my note", frame=3)
-    library.sync_markers_from_events(scene)
+    motion_events.sync_markers_from_events(scene)
     assert "my note" in {m.name for m in scene.timeline_markers}
 
 
 @needs_samples
 def test_switching_the_active_motion(library, fresh_scene, cmu_path):
     scene = fresh_scene
-    sample, cmu = library.import_motions(scene, [str(CLIPS[0]), str(cmu_path)])
+    sample, cmu = library_import.import_motions(scene, [str(CLIPS[0]), str(cmu_path)])
     lib = scene.ingress.library
     lib.active_index = bpy.data.actions.find(sample.name)  # what the sidebar list does
     assert lib.active_action == sample and scene.render.fps == 60
     frames = {m.name: m.frame for m in scene.timeline_markers}
-    assert frames[library.marker_name("foot1_off")] == library.event_frames(sample)["foot1_off"] + 1
+    assert frames[motion_events.marker_name("foot1_off")] == library.event_frames(sample)["foot1_off"] + 1
     assert not sample.ingress.armature.hide_viewport and cmu.ingress.armature.hide_viewport
     bpy.ops.ingress.set_active_motion(action=cmu.name)
     assert lib.active_action == cmu and scene.render.fps == 120
@@ -278,7 +280,7 @@ def test_switching_the_active_motion(library, fresh_scene, cmu_path):
     assert sample.ingress.armature.hide_viewport and sample.ingress.armature.hide_render
     assert not cmu.ingress.armature.hide_viewport and not cmu.ingress.armature.hide_render
     names = {m.name for m in scene.timeline_markers}
-    assert library.marker_name("foot1_land") not in names  # missing events get no marker
+    assert motion_events.marker_name("foot1_land") not in names  # missing events get no marker
 
 
 # The operator -------------------------------------------------------------------------------------------
@@ -304,14 +306,14 @@ def test_import_operator(library, fresh_scene, tmp_path):
 @pytest.mark.parametrize("case", sorted(fx.BAD_FILES))
 def test_bad_file_leaves_everything_unchanged(library, fresh_scene, tmp_path, case):
     good = fx.write(tmp_path / "good.bvh", fx.person_bvh())
-    (kept,) = library.import_motions(fresh_scene, [str(good)])  # a library with one motion
+    (kept,) = library_import.import_motions(fresh_scene, [str(good)])  # a library with one motion
     before = _counts()
     events_before = library.event_frames(kept)
     bad, phrase = fx.write_bad(tmp_path / "bad", case)
     fx.write(tmp_path / "bad" / "a_good_one.bvh", fx.person_bvh())  # sorted before the bad file
     for paths in ([str(bad)], [str(good), str(bad)], [str(bad.parent)]):
         with pytest.raises(library.LibraryError) as info:
-            library.import_motions(fresh_scene, paths)
+            library_import.import_motions(fresh_scene, paths)
         assert str(info.value).startswith(f"{bad.name}: ") and phrase in str(info.value)
         assert _counts() == before
         assert library.event_frames(kept) == events_before
@@ -326,9 +328,9 @@ def test_empty_folder_and_missing_file(library, fresh_scene, tmp_path):
     empty = tmp_path / "nothing_here"
     empty.mkdir()
     with pytest.raises(library.LibraryError, match="nothing_here: folder has no .bvh/.c3d files"):
-        library.import_motions(fresh_scene, [str(empty)])
+        library_import.import_motions(fresh_scene, [str(empty)])
     with pytest.raises(library.LibraryError, match="gone.bvh: file not found"):
-        library.import_motions(fresh_scene, [str(tmp_path / "gone.bvh")])
+        library_import.import_motions(fresh_scene, [str(tmp_path / "gone.bvh")])
     assert _counts() == before
 
 
@@ -364,7 +366,7 @@ class _Layout:
 def test_panels_and_list_draw(library, fresh_scene, cmu_path):
     from ingress_addon.blender import ui_library
 
-    (action,) = library.import_motions(fresh_scene, [str(cmu_path)])
+    (action,) = library_import.import_motions(fresh_scene, [str(cmu_path)])
     context = bpy.context
     for panel_cls in (ui_library.INGRESS_PT_library, ui_library.INGRESS_PT_events):
         assert panel_cls.poll(context)
@@ -386,14 +388,14 @@ def test_panels_and_list_draw(library, fresh_scene, cmu_path):
 def test_unregister_removes_handlers_and_properties(library, fresh_scene):
     import ingress_addon
 
-    handlers = [(name, fn) for name, fn in library._HANDLERS]
+    handlers = [(name, fn) for name, fn in motion_events._HANDLERS]
     assert all(fn in getattr(bpy.app.handlers, name) for name, fn in handlers)
     assert hasattr(bpy.types.Action, "ingress")
     ingress_addon.unregister()
     try:
         assert not any(fn in getattr(bpy.app.handlers, name) for name, fn in handlers)
         assert not hasattr(bpy.types.Action, "ingress")
-        assert not bpy.app.timers.is_registered(library._marker_timer)
+        assert not bpy.app.timers.is_registered(motion_events._marker_timer)
         assert not [n for n in dir(bpy.types) if n.startswith(("INGRESS_UL_motions", "INGRESS_PT_library",
                                                                   "INGRESS_PG_motion", "INGRESS_OT_import"))]
     finally:
@@ -405,10 +407,10 @@ def test_a_failure_inside_blender_rolls_everything_back(library, fresh_scene, tm
     a = fx.write(tmp_path / "a.bvh", fx.person_bvh())
     b = fx.write(tmp_path / "b.bvh", fx.person_bvh(frames=30))
     c = fx.write(tmp_path / "c.bvh", fx.person_bvh(frames=20))
-    (first,) = library.import_motions(fresh_scene, [str(a)])
+    (first,) = library_import.import_motions(fresh_scene, [str(a)])
     rig = first.ingress.armature
     before = _counts()
-    real = library._import_one
+    real = library_import._import_one
     calls = []
 
     def flaky(context, capture):
@@ -417,9 +419,9 @@ def test_a_failure_inside_blender_rolls_everything_back(library, fresh_scene, tm
             raise library.LibraryError("c.bvh: Blender's BVH importer failed (simulated)")
         return real(context, capture)
 
-    monkeypatch.setattr(library, "_import_one", flaky)
+    monkeypatch.setattr(library_import, "_import_one", flaky)
     with pytest.raises(library.LibraryError, match="simulated"):
-        library.import_motions(fresh_scene, [str(b), str(c)])
+        library_import.import_motions(fresh_scene, [str(b), str(c)])
     assert calls == ["b.bvh", "c.bvh"]
     assert _counts() == before
     assert rig.animation_data.action == first  # b.bvh had been put on the shared armature: undone
@@ -428,13 +430,13 @@ def test_a_failure_inside_blender_rolls_everything_back(library, fresh_scene, tm
 
 @needs_samples
 def test_per_motion_offset_moves_the_motion_and_its_events(library, fresh_scene):
-    (action,) = library.import_motions(fresh_scene, [str(CLIPS[2])])
+    (action,) = library_import.import_motions(fresh_scene, [str(CLIPS[2])])
     before = library.event_frames(action)
     assert library.motion_offset(action).is_zero
     bpy.ops.ingress.set_motion_offset(offset=(0.0, -0.25, 0.0), yaw=0.0)
     assert library.motion_offset(action).y == pytest.approx(-0.25)
     core = load_capture(action.ingress.source_file, offset=(0.0, -0.25, 0.0)).motion
-    assert np.abs(library.motion_positions(action).positions - core.positions).max() < 1e-4
+    assert np.abs(motion_read.motion_positions(action).positions - core.positions).max() < 1e-4
     ob = action.ingress.armature
     assert ob.matrix_world.translation.y == pytest.approx(-0.25, abs=1e-6)
     after = library.event_frames(action)
@@ -442,5 +444,5 @@ def test_per_motion_offset_moves_the_motion_and_its_events(library, fresh_scene)
     assert after["ankle1_cross"] > before["ankle1_cross"] and after["hip1_cross"] > before["hip1_cross"]
     marker = next(m for m in fresh_scene.timeline_markers if m.name.startswith("E4"))
     assert marker.frame == after["hip1_cross"] + 1
-    library.set_motion_offset(action, None)
+    active_motion.set_motion_offset(action, None)
     assert library.event_frames(action) == before

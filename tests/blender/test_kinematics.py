@@ -2,7 +2,7 @@
 
 A real CMU clip (31 joints, Y up, CMU units) is imported; at several frames, after
 `scene.frame_set`, every pose bone's head and tail (what Blender's depsgraph computed) must equal
-the core's FK twice over: from the action's F-curves (library.pose_points, what the map reads) and
+the core's FK twice over: from the action's F-curves (motion_read.pose_points, what the map reads) and
 from the BVH file itself (core/io/bvh.py through core/io/units.py, what `train` reads).
 """
 
@@ -19,13 +19,13 @@ pytestmark = pytest.mark.usefixtures("addon")
 
 
 def test_core_fk_equals_blender_pose_bones(fresh_scene, cmu_clip_path):
-    from ingress_addon.blender import library
+    from ingress_addon.blender import library_import, motion_read
 
     scene = fresh_scene
-    (action,) = library.import_motions(scene, [str(cmu_clip_path)])
+    (action,) = library_import.import_motions(scene, [str(cmu_clip_path)])
     ob = action.ingress.armature
     frames = np.array([0, 37, 105, 170, 209])
-    from_curves = library.pose_points(ob, action, 1.0 + frames)
+    from_curves = motion_read.pose_points(ob, action, 1.0 + frames)
     capture = load_capture(cmu_clip_path)
     mapping = json.loads(action.ingress.mapping_json)["joints"]
     m = np.array(ob.matrix_world)

@@ -22,9 +22,9 @@ TRAIN = ["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0
 
 @pytest.fixture
 def mmap():
-    from ingress_addon.blender import library
+    from ingress_addon.blender import library_import
 
-    library.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in TRAIN])
+    library_import.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in TRAIN])
     assert bpy.ops.ingress.train_map() == {"FINISHED"}
     ops_synthesis.settings(bpy.context.scene).live = False
     yield map_model.load_map(bpy.context.scene)
@@ -213,7 +213,7 @@ def test_drag_is_coalesced_preview_then_full_on_release(mmap, deferred, monkeypa
     assert runs == [(pytest.approx(latest), True)]
     action = bpy.data.actions[ops_synthesis.settings(scene).last_action]
     assert action["ingress_preview"]
-    fc = ops_synthesis.library.action_fcurves(action)[0]
+    fc = ops_synthesis.motion_read.action_fcurves(action)[0]
     keys = [k.co[0] for k in fc.keyframe_points]
     assert keys == list(ops_synthesis.preview_rows(scene.frame_end) + 1.0)  # every 3rd and the last
     session.modal(ctx, event("LEFTMOUSE", "RELEASE", x, y))

@@ -11,7 +11,15 @@ import bpy
 import numpy as np
 import pytest
 
-from ingress_addon.blender import library, map_model, ops_import, ops_predict, ops_synthesis, props
+from ingress_addon.blender import (
+    library_import,
+    map_model,
+    motion_read,
+    ops_import,
+    ops_predict,
+    ops_synthesis,
+    props,
+)
 
 pytestmark = pytest.mark.usefixtures("addon")
 CLIPS = Path(__file__).resolve().parents[2] / "sample_data" / "clips"
@@ -20,7 +28,7 @@ TRAIN = ["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0
 
 
 def _import(stems):
-    return library.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in stems])
+    return library_import.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in stems])
 
 
 @pytest.fixture
@@ -85,7 +93,7 @@ def test_predict_live_slider_is_coalesced(monkeypatch):
     assert bpy.ops.ingress.predict() == {"FINISHED"}
     group = ops_predict.settings(scene)
     action = bpy.data.actions[group.last_action]
-    full_keys = len(library.action_fcurves(action)[0].keyframe_points)
+    full_keys = len(motion_read.action_fcurves(action)[0].keyframe_points)
     clearance, layout_before = group.clearance, action["ingress_layout"]
     clock = [50.0]
     live = ops_predict.LIVE
@@ -102,7 +110,7 @@ def test_predict_live_slider_is_coalesced(monkeypatch):
         assert runs == [] and bpy.app.timers.is_registered(live._tick)
         assert live.tick() == live.settle and runs == [True]
         assert action["ingress_preview"]
-        assert len(library.action_fcurves(action)[0].keyframe_points) < full_keys
+        assert len(motion_read.action_fcurves(action)[0].keyframe_points) < full_keys
         assert group.clearance == clearance  # the preview does not recompute the clearance
         clock[0] += 2 * live.settle
         assert live.tick() is None and runs == [True, False]

@@ -23,9 +23,9 @@ TRAIN = ["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0
 
 @pytest.fixture
 def motions():
-    from ingress_addon.blender import library
+    from ingress_addon.blender import library_import
 
-    library.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in TRAIN])
+    library_import.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in TRAIN])
     yield
     ops_train.unregister_extra()  # whatever a failed test left running
 

@@ -14,7 +14,14 @@ import numpy as np
 import pytest
 from _uilayout import draw_panel
 
-from ingress_addon.blender import map_model, ops_map, ops_train
+from ingress_addon.blender import (  # noqa: E402
+    library_import,
+    map_model,
+    motion_events,
+    motion_read,
+    ops_map,
+    ops_train,
+)
 from ingress_addon.core.map.motion_map import Cancelled, MapInputError
 from ingress_addon.core.plot import map_raster
 
@@ -31,20 +38,10 @@ STEMS = [
 
 @pytest.fixture
 def library(addon):
-    """The library module, registered (by the add-on, or here until it is in MODULE_NAMES)."""
+    """The library module (registered by the add-on)."""
     from ingress_addon.blender import library as lib
 
-    manual = not hasattr(bpy.types.Action, "ingress")
-    if manual:
-        for cls in lib.CLASSES:
-            bpy.utils.register_class(cls)
-        lib.register_extra()
-    yield lib
-    if manual:
-        bpy.ops.wm.read_homefile(app_template="")
-        lib.unregister_extra()
-        for cls in reversed(lib.CLASSES):
-            bpy.utils.unregister_class(cls)
+    return lib
 
 
 @pytest.fixture
@@ -53,7 +50,7 @@ def motions(library):
     missing = [f for f in files if not os.path.isfile(f)]
     if missing:
         pytest.skip(f"sample clips missing: {missing}")
-    return library.import_motions(bpy.context.scene, files)
+    return library_import.import_motions(bpy.context.scene, files)
 
 
 @pytest.fixture
@@ -110,7 +107,7 @@ def test_stale_after_event_change_and_fresh_after_retraining(trained, motions, l
     scene = bpy.context.scene
     action = motions[2]
     frame = library.event_frames(action)["ankle1_cross"]
-    library.set_event(action, "ankle1_cross", frame + 2)
+    motion_events.set_event(action, "ankle1_cross", frame + 2)
     reasons = map_model.stale_reasons(scene)
     assert reasons == [f"events changed on 1 motion(s): {action.name}"]
     assert bpy.ops.ingress.train_map() == {"FINISHED"}
@@ -133,11 +130,11 @@ def test_stale_after_a_strategy_label_change(trained, motions, library):
 def test_stale_after_motion_removed_or_added(trained, motions, library):
     scene = bpy.context.scene
     name = motions[0].name
-    library.remove_motion(motions[0], scene)
+    library_import.remove_motion(motions[0], scene)
     assert any(name in r and "gone" in r for r in map_model.stale_reasons(scene))
-    library.import_motions(scene, [str(CLIPS / f"{STEMS[0]}.bvh")])
+    library_import.import_motions(scene, [str(CLIPS / f"{STEMS[0]}.bvh")])
     assert map_model.stale_reasons(scene) == []  # same motion, same events: up to date again
-    library.import_motions(scene, [str(CLIPS / "car1_small_wagon_A_head_first_M05_t1.bvh")])
+    library_import.import_motions(scene, [str(CLIPS / "car1_small_wagon_A_head_first_M05_t1.bvh")])
     assert any("not in the map" in r for r in map_model.stale_reasons(scene))
 
 
@@ -145,20 +142,20 @@ def test_features_cached_until_events_change(trained, motions, library):
     scene = bpy.context.scene
     first = {e.id: e.feature for e in map_model.gather_entries(scene)}
     assert len(map_model._features) == 8
-    library.set_event(motions[1], "hip2_cross", library.event_frames(motions[1])["hip2_cross"] + 3)
+    motion_events.set_event(motions[1], "hip2_cross", library.event_frames(motions[1])["hip2_cross"] + 3)
     again = {e.id: e.feature for e in map_model.gather_entries(scene)}
     assert len(map_model._features) == 8  # the old entry of the changed motion was dropped
     changed = motions[1].name
     assert not np.array_equal(first[changed], again[changed])
     assert all(np.array_equal(first[k], again[k]) for k in first if k != changed)
-    motion = library.motion_positions(motions[1])
+    motion = motion_read.motion_positions(motions[1])
     from ingress_addon.core.feature.features import motion_feature
 
     np.testing.assert_array_equal(again[changed], motion_feature(motion, library.event_frames(motions[1])))
 
 
 def test_flagged_motion_left_out_with_warning(motions, library):
-    library.set_event(motions[5], "foot2_land", None)
+    motion_events.set_event(motions[5], "foot2_land", None)
     assert motions[5].ingress.problems
     assert bpy.ops.ingress.train_map() == {"FINISHED"}
     mmap = map_model.load_map(bpy.context.scene)
@@ -170,7 +167,7 @@ def test_failure_keeps_previous_map(trained, motions, library):
     scene = bpy.context.scene
     before = (settings().model_json, settings().model_token)
     for action in motions[2:]:
-        library.set_event(action, "hip1_cross", None)
+        motion_events.set_event(action, "hip1_cross", None)
     with pytest.raises(RuntimeError, match="need at least 3 usable motions"):
         bpy.ops.ingress.train_map()
     assert (settings().model_json, settings().model_token) == before
@@ -357,7 +354,7 @@ def test_panels_draw_with_real_ui_api(motions):
     assert centre_buttons == ["A_head_first", "B_hips_first"]
     from ingress_addon.blender import library as lib
 
-    lib.set_event(motions[0], "foot1_off", lib.event_frames(motions[0])["foot1_off"] + 1)
+    motion_events.set_event(motions[0], "foot1_off", lib.event_frames(motions[0])["foot1_off"] + 1)
     assert any("Out of date" in str(c[2].get("text")) for c in draw_panel(ui_map.INGRESS_PT_map))
     assert any("out of date" in str(c[2].get("text")) for c in draw_panel(ui_map.INGRESS_PT_train))
     # a running job shows its progress instead of the button

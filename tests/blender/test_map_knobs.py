@@ -23,9 +23,9 @@ STEMS = [
 
 @pytest.fixture
 def motions():
-    from ingress_addon.blender import library
+    from ingress_addon.blender import library_import
 
-    return library.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in STEMS])
+    return library_import.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in STEMS])
 
 
 def test_seed_and_restarts_reach_the_fit(motions):

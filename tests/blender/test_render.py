@@ -123,7 +123,7 @@ def test_a_rate_that_is_no_whole_fraction_resamples(scene, motion):
 
 
 def test_events_and_worst_clearance_are_markers(scene, motion):
-    from ingress_addon.blender import library, render
+    from ingress_addon.blender import motion_events, render
     from ingress_addon.core.car.clearance import clearance_table
 
     s = render.ClipSettings(width=160, height=90, fps=20.0, start=30)
@@ -131,7 +131,7 @@ def test_events_and_worst_clearance_are_markers(scene, motion):
     marks = {m.name: m.frame for m in scene.timeline_markers}
     for event, frame in motion.events.items():
         if frame is not None and frame >= 30:
-            assert marks[library.marker_name(event)] == 1 + frame - 30
+            assert marks[motion_events.marker_name(event)] == 1 + frame - 30
     value, _v, _p, i = clearance_table(motion.positions[30:], motion.stature, motion.layout,
                                        motion.joints).worst()
     (worst,) = [k for k in marks if k.startswith(render.WORST_MARKER)]
@@ -141,7 +141,7 @@ def test_events_and_worst_clearance_are_markers(scene, motion):
 def test_one_body_renders_at_a_time(scene, motion):
     """Two rigs in one review scene: show_body shows one (viewport and render), hides the other,
     and the timeline carries the shown one's events."""
-    from ingress_addon.blender import library, render
+    from ingress_addon.blender import motion_events, render
 
     other = ReviewMotion.from_capture(load_capture(CLIP_B))
     s = render.ClipSettings(width=160, height=90, fps=20.0)
@@ -152,7 +152,7 @@ def test_one_body_renders_at_a_time(scene, motion):
     first, second = render.find_body(scene, "first"), render.find_body(scene, "second")
     assert not first.hide_render and not first.hide_viewport
     assert second.hide_render and second.hide_viewport
-    e1 = library.marker_name("foot1_off")
+    e1 = motion_events.marker_name("foot1_off")
     assert [m.frame for m in scene.timeline_markers if m.name == e1] == [1 + motion.events["foot1_off"]]
     bpy.ops.ingress.show_review_body(name="second")
     assert render.shown_body(scene) == "second"

@@ -23,10 +23,10 @@ CLIP = CLIPS / "car1_small_wagon_A_head_first_F05_t0.bvh"
 
 @pytest.fixture
 def action():
-    from ingress_addon.blender import library
+    from ingress_addon.blender import library_import
 
     bpy.ops.wm.read_homefile(app_template="")
-    (act,) = library.import_motions(bpy.context.scene, [str(CLIP)])
+    (act,) = library_import.import_motions(bpy.context.scene, [str(CLIP)])
     return act
 
 

@@ -17,6 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import c3d_fixtures as cf  # noqa: E402
 
+from ingress_addon.blender import active_motion, library_import, motion_read  # noqa: E402
 from ingress_addon.core.body.skeleton import EVENTS, JOINTS  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("addon")
@@ -39,7 +40,7 @@ def _counts() -> dict[str, int]:
 
 
 def _joints(library, action) -> np.ndarray:
-    m = library.motion_positions(action)
+    m = motion_read.motion_positions(action)
     return np.stack([m.positions[:, m.joints.index(j)] for j in JOINTS if j != "head_top"], axis=1)
 
 
@@ -53,7 +54,7 @@ def test_c3d_import_operator(library, name, marker_set):
     info = json.loads(action[library.SOURCE_PROP])
     assert info["marker_set"] == marker_set and "hip" in info["methods"]
     core = __import__("ingress_addon.core.io.capture", fromlist=["load_capture"]).load_capture(C3D / name)
-    motion = library.motion_positions(action)
+    motion = motion_read.motion_positions(action)
     assert motion.positions.shape[0] == core.motion.positions.shape[0]
     k = [core.motion.joints.index(j) for j in motion.joints]
     assert np.max(np.abs(motion.positions - core.motion.positions[:, k])) < 1e-3
@@ -78,7 +79,7 @@ def test_bad_c3d_leaves_scene_unchanged(library, tmp_path):
 
 
 def _library_motion(library):
-    (action,) = library.import_motions(bpy.context, [CLIP])
+    (action,) = library_import.import_motions(bpy.context, [CLIP])
     return action, action.ingress.armature
 
 
@@ -91,7 +92,7 @@ def _select_only(ob) -> None:
 
 def _round_trip(library, tmp_path, fmt: str):
     original, rig = _library_motion(library)
-    library.set_active_motion(bpy.context.scene, original)
+    active_motion.set_active_motion(bpy.context.scene, original)
     _select_only(rig)
     before = set(bpy.data.objects)
     if fmt == "fbx":
@@ -216,7 +217,7 @@ def test_synthesis_exported_and_reimported(library, small_model, tmp_path, ext, 
     _select_only(ob)
     (action,) = bpy.ops.ingress.add_scene_action() and library.library_actions()
     reference = load_capture(tmp_path / "s.bvh", detect=False).motion
-    back = library.motion_positions(action)
+    back = motion_read.motion_positions(action)
     k = [reference.joints.index(j) for j in back.joints if j != "head_top"]
     kb = [back.joints.index(j) for j in back.joints if j != "head_top"]
     n = min(reference.frames, back.frames)
@@ -234,7 +235,7 @@ def test_sidebar_export_fbx(library, tmp_path):
     clips = REPO / "sample_data" / "clips"
     names = ["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0",
              "car1_small_wagon_B_hips_first_F50_t0", "car2_wagon_B_hips_first_M95_t1"]
-    library.import_motions(bpy.context.scene, [str(clips / f"{n}.bvh") for n in names])
+    library_import.import_motions(bpy.context.scene, [str(clips / f"{n}.bvh") for n in names])
     assert bpy.ops.ingress.train_map() == {"FINISHED"}
     before = _counts()
     out = tmp_path / "sidebar.fbx"
@@ -252,14 +253,14 @@ def test_c3d_and_fbx_motions_get_points_on_the_map(library, tmp_path):
     clips = REPO / "sample_data" / "clips"
     names = ["car2_wagon_A_head_first_M50_t0", "car1_small_wagon_B_hips_first_F50_t0",
              "car2_wagon_B_hips_first_M95_t1", "car1_small_wagon_B_hips_first_M50_t0"]
-    library.import_motions(bpy.context.scene, [str(clips / f"{n}.bvh") for n in names])
+    library_import.import_motions(bpy.context.scene, [str(clips / f"{n}.bvh") for n in names])
     c3d, mmap_text = cf.joint_centre_c3d(tmp_path, "car1_small_wagon_A_head_first_F05_t0", processor="DEC")
     assert bpy.ops.ingress.import_motions(filepath=str(c3d), files=[{"name": c3d.name}],
                                           directory=str(tmp_path), marker_map=mmap_text) == {"FINISHED"}
     from_c3d = bpy.data.actions[c3d.stem]
     assert from_c3d.ingress.strategy == "A_head_first" and not from_c3d.ingress.problems
     bvh = bpy.data.actions[names[0]]
-    library.set_active_motion(bpy.context.scene, bvh)
+    active_motion.set_active_motion(bpy.context.scene, bvh)
     _select_only(bvh.ingress.armature)
     addon_utils.enable("io_scene_fbx", default_set=True)
     fbx = tmp_path / "take.fbx"
@@ -362,7 +363,7 @@ def test_rigify_deform_bones_are_mapped(library):
     info = json.loads(action[library.SOURCE_PROP])
     assert info["mapping"]["joints"] == RIGIFY_DEF and info["armature"] == "RigifyLike"
     assert set(mapping["joints"]) == set(JOINTS)
-    motion = library.motion_positions(action)
+    motion = motion_read.motion_positions(action)
     pelvis = motion.positions[:, motion.joints.index("pelvis")]
     assert np.linalg.norm(pelvis[-1] - pelvis[0]) == pytest.approx(1.0, abs=0.01)
 
@@ -374,7 +375,7 @@ def test_cli_convert_fbx_to_bvh(library, tmp_path):
 
     reference = load_capture(CLIP)
     original, rig = _library_motion(library)
-    library.set_active_motion(bpy.context.scene, original)
+    active_motion.set_active_motion(bpy.context.scene, original)
     _select_only(rig)
     addon_utils.enable("io_scene_fbx", default_set=True)
     fbx = tmp_path / "take.fbx"

@@ -55,9 +55,9 @@ def test_manikin_fk(exemplars):
 
 
 def test_cmu_armature_fk(exemplars):
-    from ingress_addon.blender import library, rig_writer
+    from ingress_addon.blender import library_import, rig_writer
 
-    action = library.import_motions(bpy.context.scene, [str(sorted(CLIPS.glob("*.bvh"))[0])])[0]
+    action = library_import.import_motions(bpy.context.scene, [str(sorted(CLIPS.glob("*.bvh"))[0])])[0]
     rig = rig_writer.rig_target(action.ingress.armature)
     assert rig.joints["pelvis"] == "Hips"
     _check(rig, exemplars)
@@ -69,10 +69,10 @@ def test_mixamo_armature_fk(tmp_path, exemplars):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     import bvh_fixtures
 
-    from ingress_addon.blender import library, rig_writer
+    from ingress_addon.blender import library_import, rig_writer
 
     path = bvh_fixtures.write(tmp_path / "mixamo.bvh", bvh_fixtures.person_bvh(scheme="mixamo"))
-    library._enable_bvh_importer()
+    library_import._enable_bvh_importer()
     bpy.ops.import_anim.bvh(filepath=str(path), global_scale=0.01, rotate_mode="NATIVE")
     ob = next(o for o in bpy.data.objects if o.type == "ARMATURE")
     rig = rig_writer.rig_target(ob)
@@ -86,11 +86,11 @@ def test_rig_without_mapped_joints_is_refused(tmp_path):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     import bvh_fixtures
 
-    from ingress_addon.blender import library, rig_writer
+    from ingress_addon.blender import library_import, rig_writer
 
     path = bvh_fixtures.write(tmp_path / "noarms.bvh", bvh_fixtures.person_bvh(
         drop={"LeftArm", "LeftForeArm", "LeftHand", "RightArm", "RightForeArm", "RightHand"}))
-    library._enable_bvh_importer()
+    library_import._enable_bvh_importer()
     bpy.ops.import_anim.bvh(filepath=str(path), global_scale=0.01, rotate_mode="NATIVE")
     ob = next(o for o in bpy.data.objects if o.type == "ARMATURE")
     before = ob.animation_data.action
@@ -119,9 +119,9 @@ TRAIN = ["car1_small_wagon_A_head_first_F05_t0", "car2_wagon_A_head_first_M50_t0
 
 @pytest.fixture
 def trained_scene():
-    from ingress_addon.blender import library, map_model
+    from ingress_addon.blender import library_import, map_model
 
-    actions = library.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in TRAIN])
+    actions = library_import.import_motions(bpy.context.scene, [str(CLIPS / f"{s}.bvh") for s in TRAIN])
     assert bpy.ops.ingress.train_map() == {"FINISHED"}
     return map_model.load_map(bpy.context.scene), actions
 
@@ -131,7 +131,7 @@ def _synth_state(scene):
 
     name = ops_synthesis.settings(scene).last_action
     action = bpy.data.actions.get(name)
-    fcurves = ops_synthesis.library.action_fcurves(action) if action is not None else []
+    fcurves = ops_synthesis.motion_read.action_fcurves(action) if action is not None else []
     keys = [tuple(k.co[1] for k in fc.keyframe_points[:40]) for fc in fcurves[:6]]
     return name, keys
 
@@ -200,7 +200,7 @@ def test_synthesise_onto_a_cmu_armature_target(trained_scene):
 
 
 def test_far_point_warns_and_stale_map_is_refused(trained_scene):
-    from ingress_addon.blender import library, ops_synthesis
+    from ingress_addon.blender import library, motion_events, ops_synthesis
 
     _, actions = trained_scene
     scene = bpy.context.scene
@@ -212,7 +212,7 @@ def test_far_point_warns_and_stale_map_is_refused(trained_scene):
     before = {a.name: a for a in bpy.data.actions}
     synth_name = group.last_action
     ev = library.event_frames(actions[0])
-    library.set_event(actions[0], "foot1_off", ev["foot1_off"] + 3)
+    motion_events.set_event(actions[0], "foot1_off", ev["foot1_off"] + 3)
     with pytest.raises(ops_synthesis.SynthesisSceneError, match="out of date"):
         ops_synthesis.synthesize_scene(scene, (0.0, 0.0))
     assert {a.name: a for a in bpy.data.actions} == before and group.last_action == synth_name
@@ -222,7 +222,7 @@ def test_far_point_warns_and_stale_map_is_refused(trained_scene):
 
 
 def test_exported_bvh_reimports_with_its_events(tmp_path, exemplars):
-    from ingress_addon.blender import library
+    from ingress_addon.blender import library, library_import
     from ingress_addon.core.body.manikin import Manikin
     from ingress_addon.core.io.bvh_export import synthesis_sidecar as sidecar
     from ingress_addon.core.io.bvh_export import write_bvh
@@ -232,11 +232,11 @@ def test_exported_bvh_reimports_with_its_events(tmp_path, exemplars):
     res = synthesize_weighted(exemplars, np.ones(len(exemplars)), target, layout)
     path = write_bvh(tmp_path / "synth.bvh", res.motion.positions, res.motion.fps, target,
                      sidecar(res, target, layout, (0.0, 0.0)))
-    action = library.import_motions(bpy.context.scene, [str(path)], events="sidecar")[0]
+    action = library_import.import_motions(bpy.context.scene, [str(path)], events="sidecar")[0]
     assert library.event_frames(action) == res.event_frames
     assert action.ingress.layout_name == layout.name
     with pytest.raises(library.LibraryError, match="events must be one of"):
-        library.import_motions(bpy.context.scene, [str(path)], events="markers")
+        library_import.import_motions(bpy.context.scene, [str(path)], events="markers")
 
 
 def test_cli_synthesize_writes_a_blend(tmp_path):

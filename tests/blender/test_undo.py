@@ -13,7 +13,7 @@ from pathlib import Path
 import bpy
 import pytest
 
-from ingress_addon.blender import library, map_model
+from ingress_addon.blender import active_motion, library, library_import, map_model, motion_events
 
 REPO = Path(__file__).resolve().parents[2]
 CLIPS = REPO / "sample_data" / "clips"
@@ -55,13 +55,13 @@ def test_import_undo_redo(tmp_path):
 
 
 def test_event_edit_offset_and_remove_undo(tmp_path):
-    library.import_motions(bpy.context.scene, [str(sample_dir(tmp_path, "car1_*_M50_t0.bvh"))])
+    library_import.import_motions(bpy.context.scene, [str(sample_dir(tmp_path, "car1_*_M50_t0.bvh"))])
     action = library.library_actions()[0]
-    library.set_active_motion(bpy.context.scene, action)
+    active_motion.set_active_motion(bpy.context.scene, action)
     bpy.ops.ed.undo_push(message="imported")
     before = state()
     # a hand edit of an event, then re-detect restores the detected frame; each step undoable
-    library.set_event(action, "foot1_off", library.event_frames(action)["foot1_off"] + 7)
+    motion_events.set_event(action, "foot1_off", library.event_frames(action)["foot1_off"] + 7)
     bpy.ops.ed.undo_push(message="edit event")
     edited = state()
     assert edited != before
@@ -83,7 +83,7 @@ def test_event_edit_offset_and_remove_undo(tmp_path):
 
 
 def test_train_pick_and_group_centre_undo(tmp_path):
-    library.import_motions(bpy.context.scene, [str(sample_dir(tmp_path, "car[12]_*_t0.bvh"))])
+    library_import.import_motions(bpy.context.scene, [str(sample_dir(tmp_path, "car[12]_*_t0.bvh"))])
     bpy.ops.ed.undo_push(message="imported")
     before = state()
     assert not before["map"]

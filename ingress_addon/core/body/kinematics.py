@@ -1,7 +1,7 @@
 """Forward kinematics: world joint positions from per-frame local rotations, numpy only.
 
 The one implementation behind every joint position the add-on computes: BVH clips (core/io/bvh.py),
-armature actions read from their F-curves in Blender (blender/library.py) and the generator.
+armature actions read from their F-curves in Blender (blender/motion_read.py) and the generator.
 
 A skeleton is a list of `parents` (index of each joint's parent, -1 for a root; any order, as
 long as it has no cycle).  Per frame f and joint j, the joint's local transform maps its own
