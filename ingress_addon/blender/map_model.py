@@ -24,8 +24,10 @@ API (used by the operators, the panel, the batch commands and the tests)::
     fit_warnings(scene) -> list[str]           (what makes the stored map doubtful, in words)
 
 Features: ``gather_entries`` reads each motion's joint positions from its action's F-curves
-(``motion_read.motion_positions``: the core's forward kinematics, core/body/kinematics.py, the same code
-that reads a BVH file) and its layout, so the feature is in the car's frame (core/feature/features.py).
+(``motion_read.motion_positions``: the core's forward kinematics, core/body/kinematics.py, the same
+code that reads a BVH file) and its layout, so the feature is in the car's frame
+(core/feature/features.py); each entry is built by ``core.map.training.motion_entry``, as the
+``train`` command builds one per file.
 """
 
 from __future__ import annotations
@@ -40,8 +42,9 @@ import bpy
 from bpy.props import EnumProperty, FloatVectorProperty, IntProperty, StringProperty
 
 from ..core.map.motion_map import DEFAULT_RESTARTS, MotionEntry, MotionMap
+from ..core.map.training import entry_problems, motion_entry
 from ..core.plot import map_raster
-from . import props
+from . import library, motion_read, props
 
 PREVIEW_SIZE = 150
 """Pixels of the sidebar map preview (square)."""
@@ -213,60 +216,43 @@ def remove_point_listener(fn: Callable[[Any, tuple[float, float]], None]) -> Non
 def motion_stamp(action: Any) -> str:
     """Event stamp of a library motion: its event version plus a digest of its events and source
     (so that a motion deleted and imported again under the same name is not taken for the old one)."""
-    from . import library
-
     ing = action.ingress
     text = json.dumps([library.event_frames(action), ing.source_file, int(ing.frames)], sort_keys=True)
     return f"{int(ing.event_version)}:{hashlib.sha1(text.encode()).hexdigest()[:8]}"
 
 
 def _problems(action: Any, events: dict) -> list[str]:
-    problems = [p for p in action.ingress.problems.splitlines() if p.strip()]
-    missing = [e for e, f in events.items() if f is None]
-    if missing and not problems:
-        problems.append(f"missing event(s) {', '.join(missing)}")
-    return problems
+    """Why training leaves the motion out (core.map.training.entry_problems), [] when it is used."""
+    return entry_problems(events, [p for p in action.ingress.problems.splitlines() if p.strip()])
 
 
 def gather_entries(scene: Any) -> list[MotionEntry]:
-    """Every library motion as a training candidate, its feature computed here (main thread).
+    """Every library motion as a training candidate (core.map.training.motion_entry, as for files),
+    its feature computed here (main thread) or taken from the cache.
 
     Flagged motions, motions without all events and motions whose poses cannot be read come back
     with ``problems`` set, so that the training set leaves them out with a warning naming them.
     """
-    from ..core.map.motion_map import entry_from_motion
-    from . import library, motion_read
-
     out = []
     used: set[tuple] = set()
     for action in library.library_actions():
         ing = action.ingress
         events = library.event_frames(action)
         problems = _problems(action, events)
-        common = {"label": ing.strategy, "layout": ing.layout_name, "stamp": motion_stamp(action),
-                  "source": bpy.path.abspath(ing.source_file)}
-        if problems:
-            out.append(MotionEntry(action.name, None, common["label"], common["layout"], common["stamp"],
-                                   tuple(problems), None, common["source"]))
-            continue
-        key = (action.as_pointer(), action.name, common["stamp"], ing.layout_json)  # car frame: layout
-        used.add(key)
-        cached = _features.get(key)
-        if cached is not None:
-            out.append(MotionEntry(action.name, cached.copy(), common["label"], common["layout"],
-                                   common["stamp"], (), {e: float(f) for e, f in events.items()},
-                                   common["source"]))
-            continue
-        try:
-            motion = motion_read.motion_positions(action)
-        except library.LibraryError as exc:
-            out.append(MotionEntry(action.name, None, common["label"], common["layout"], common["stamp"],
-                                   (str(exc),), None, common["source"]))
-            continue
-        entry = entry_from_motion(action.name, motion, events, car_layout=library.action_layout(action),
-                                  **common)
-        if entry.feature is not None:
-            _features[key] = entry.feature.copy()
+        stamp = motion_stamp(action)
+        key = (action.as_pointer(), action.name, stamp, ing.layout_json)  # car frame: layout
+        cached = None if problems else _features.get(key)
+        computing = not problems and cached is None
+        entry = motion_entry(action.name, events, problems, lambda a=action: motion_read.motion_positions(a),
+                             label=ing.strategy, layout=ing.layout_name, stamp=stamp,
+                             source=bpy.path.abspath(ing.source_file),
+                             car_layout=library.action_layout(action) if computing else None,
+                             feature=None if cached is None else cached.copy(),
+                             unreadable=(library.LibraryError,))
+        if not problems:
+            used.add(key)
+            if computing and entry.feature is not None:
+                _features[key] = entry.feature.copy()
         out.append(entry)
     for key in [k for k in _features if k not in used]:
         del _features[key]
@@ -284,8 +270,6 @@ def fit_warnings(scene: Any) -> list[str]:
 
 def current_stamps(scene: Any) -> dict[str, str]:
     """{motion id: event stamp} of the motions that training would use now (cheap: no features)."""
-    from . import library
-
     out = {}
     for action in library.library_actions():
         if not _problems(action, library.event_frames(action)):
@@ -298,8 +282,6 @@ def stale_reasons(scene: Any) -> list[str]:
     mmap = load_map(scene)
     if mmap is None:
         return []
-    from . import library
-
     # Labels do not move the map, but its colours, legend and group centres come from them.
     labels = {a.name: a.ingress.strategy for a in library.library_actions()}
     relabelled = [m for m, lab in zip(mmap.ids, mmap.labels) if m in labels and labels[m] != lab]

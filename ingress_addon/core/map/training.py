@@ -14,11 +14,13 @@ import hashlib
 import json
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..body.skeleton import EVENTS
+import numpy as np
+
+from ..body.skeleton import EVENTS, Motion
 from ..car import layout as core_layout
 from ..io.capture import Capture, load_capture
 from .motion_map import (
@@ -90,6 +92,43 @@ def motion_ids(files: list[str]) -> list[str]:
     return [n if names.count(n) == 1 else f for n, f in zip(names, files)]
 
 
+def entry_problems(frames: Mapping[str, int | None], problems: Sequence[str]) -> list[str]:
+    """Why a candidate is left out of training ([]: it is used): its problems, else its missing events."""
+    probs = [str(p) for p in problems]
+    missing = [e for e in EVENTS if frames.get(e) is None]
+    if missing and not probs:
+        probs.append(f"missing event(s) {', '.join(missing)}")
+    return probs
+
+
+def motion_entry(motion_id: str, frames: Mapping[str, int | None], problems: Sequence[str],
+                 read: Callable[[], Motion], *, label: str = "", layout: str = "", stamp: str = "",
+                 source: str = "", car_layout: core_layout.Layout | None = None,
+                 feature: np.ndarray | None = None,
+                 unreadable: tuple[type[Exception], ...] = ()) -> MotionEntry:
+    """One training candidate, the same for a file (``load_entries``) and a .blend motion (the Blender
+    library's ``gather_entries``), so both leave out the same motions with the same reasons.
+
+    A motion with problems, or (having none) missing events, comes back without a feature and is
+    left out by the training set, naming the reason; its poses are not read.  Otherwise ``feature``
+    (a cached one) is used as given, or ``read()`` gives the motion and its 144-D feature is computed
+    (``entry_from_motion``: MapInputError naming the motion when it cannot be); an exception of a
+    type in ``unreadable`` from ``read()`` leaves the motion out with its message.
+    """
+    probs = entry_problems(frames, problems)
+    if probs:
+        return MotionEntry(motion_id, None, label, layout, stamp, tuple(probs), None, source)
+    if feature is not None:
+        return MotionEntry(motion_id, feature, label, layout, stamp, (),
+                           {e: float(frames[e]) for e in EVENTS}, source)
+    try:
+        motion = read()
+    except unreadable as exc:
+        return MotionEntry(motion_id, None, label, layout, stamp, (str(exc),), None, source)
+    return entry_from_motion(motion_id, motion, frames, label=label, layout=layout, stamp=stamp,
+                             source=source, car_layout=car_layout)
+
+
 def load_entries(files: list[str], *, layout: core_layout.Layout | None = None, events: str = "detect",
                  unit: str | None = None, up: str | None = None,
                  exemplars: dict | None = None, marker_map: str | None = None) -> list[MotionEntry]:
@@ -104,10 +143,10 @@ def load_entries(files: list[str], *, layout: core_layout.Layout | None = None, 
                                marker_map=marker_map)
         chosen = chosen_events(capture, events)
         frames, problems = chosen.frames, chosen.problems
-        entries.append(entry_from_motion(motion_id, capture.motion, frames, label=capture.strategy,
-                                         layout=capture.layout.name, stamp=event_stamp(frames),
-                                         problems=problems, source=os.path.abspath(path),
-                                         car_layout=capture.layout))
+        entries.append(motion_entry(motion_id, frames, problems, lambda c=capture: c.motion,
+                                    label=capture.strategy, layout=capture.layout.name,
+                                    stamp=event_stamp(frames), source=os.path.abspath(path),
+                                    car_layout=capture.layout))
         if exemplars is not None and not problems and entries[-1].feature is not None:
             exemplars[motion_id] = synthesis_exemplar(capture, motion_id, frames)
     return entries
