@@ -23,6 +23,7 @@ import bpy
 
 from ..core.atomic import bvh_sidecar, write_all
 from ..core.io.bvh_export import bvh_text
+from .library import remove_new_data, snapshot_data
 
 FORMATS = {".fbx": "io_scene_fbx", ".glb": "io_scene_gltf2"}
 """Output extension -> the Blender add-on that writes it."""
@@ -59,7 +60,7 @@ def export_motion(path: str | os.PathLike, positions, fps: float, target, sideca
     bvh_path = os.path.join(work, f"{name}.bvh")
     with open(bvh_path, "w", encoding="ascii") as fh:
         fh.write(bvh_text(positions, fps, target))
-    before = {k: set(getattr(bpy.data, k)) for k in ("objects", "armatures", "actions")}
+    before = snapshot_data()
     context = bpy.context
     scene, view_layer = context.scene, context.view_layer
     state = (scene.frame_start, scene.frame_end, scene.frame_current, scene.render.fps,
@@ -91,12 +92,7 @@ def export_motion(path: str | os.PathLike, positions, fps: float, target, sideca
         write_all([(path, data), (bvh_sidecar(path), side_text.encode("utf-8"))])
     finally:
         shutil.rmtree(work, ignore_errors=True)
-        for ob in set(bpy.data.objects) - before["objects"]:
-            bpy.data.objects.remove(ob, do_unlink=True)
-        for arm in set(bpy.data.armatures) - before["armatures"]:
-            bpy.data.armatures.remove(arm)
-        for act in set(bpy.data.actions) - before["actions"]:
-            bpy.data.actions.remove(act)
+        remove_new_data(before)
         start, end, current, rate, base, active, selected = state
         scene.frame_start, scene.frame_end, scene.render.fps, scene.render.fps_base = start, end, rate, base
         scene.frame_set(current)

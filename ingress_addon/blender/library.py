@@ -125,3 +125,19 @@ def source_lines(action: bpy.types.Action) -> list[str]:
 
 def motions_by_name(names: Iterable[str]) -> list[bpy.types.Action]:
     return [bpy.data.actions[n] for n in names if n in bpy.data.actions and is_motion(bpy.data.actions[n])]
+
+
+def snapshot_data() -> dict[str, set]:
+    """The objects, armatures and actions there are now: what an import or export may add to."""
+    return {"objects": set(bpy.data.objects), "armatures": set(bpy.data.armatures),
+            "actions": set(bpy.data.actions)}
+
+
+def remove_new_data(before: dict[str, set]) -> None:
+    """Remove every object, armature and action made since ``snapshot_data()`` (a rollback)."""
+    for ob in set(bpy.data.objects) - before["objects"]:
+        bpy.data.objects.remove(ob, do_unlink=True)
+    for arm in set(bpy.data.armatures) - before["armatures"]:
+        bpy.data.armatures.remove(arm)
+    for act in set(bpy.data.actions) - before["actions"]:
+        bpy.data.actions.remove(act)

@@ -32,6 +32,8 @@ from .library import (
     assign_action,
     library_actions,
     placement_matrix,
+    remove_new_data,
+    snapshot_data,
 )
 from .motion_events import event_markers, store_detection
 
@@ -72,22 +74,8 @@ def _enable_bvh_importer() -> None:
         addon_utils.enable("io_anim_bvh", default_set=True)
 
 
-def _snapshot() -> dict[str, set]:
-    return {"objects": set(bpy.data.objects), "armatures": set(bpy.data.armatures),
-            "actions": set(bpy.data.actions)}
-
-
-def _remove_new(before: dict[str, set]) -> None:
-    for ob in set(bpy.data.objects) - before["objects"]:
-        bpy.data.objects.remove(ob, do_unlink=True)
-    for arm in set(bpy.data.armatures) - before["armatures"]:
-        bpy.data.armatures.remove(arm)
-    for act in set(bpy.data.actions) - before["actions"]:
-        bpy.data.actions.remove(act)
-
-
 def _import_one(context, capture: Capture) -> tuple[bpy.types.Object, bpy.types.Action]:
-    before = _snapshot()
+    before = snapshot_data()
     up = capture.conversion.up
     forward, up_axis = ("-Z", "Y") if up == "Y" else ("Y", "Z")
     bvh_path, tmp_dir = capture.path, None
@@ -106,7 +94,7 @@ def _import_one(context, capture: Capture) -> tuple[bpy.types.Object, bpy.types.
             update_scene_fps=False, update_scene_duration=False, use_cyclic=False, target="ARMATURE",
         )
     except Exception as exc:
-        _remove_new(before)
+        remove_new_data(before)
         raise LibraryError(f"{capture.file_name}: Blender's BVH importer failed ({exc})") from None
     finally:
         if tmp_dir is not None:
@@ -114,7 +102,7 @@ def _import_one(context, capture: Capture) -> tuple[bpy.types.Object, bpy.types.
     new_objects = [ob for ob in set(bpy.data.objects) - before["objects"] if ob.type == "ARMATURE"]
     new_actions = list(set(bpy.data.actions) - before["actions"])
     if "FINISHED" not in result or len(new_objects) != 1 or len(new_actions) != 1:
-        _remove_new(before)
+        remove_new_data(before)
         raise LibraryError(f"{capture.file_name}: Blender's BVH importer made no armature/action")
     return new_objects[0], new_actions[0]
 
@@ -243,7 +231,7 @@ def import_motions(
     prev_mode = ctx.mode
     if prev_mode != "OBJECT" and prev_active is not None:
         bpy.ops.object.mode_set(mode="OBJECT")
-    before = _snapshot()
+    before = snapshot_data()
     created: list[bpy.types.Action] = []
     touched: dict[bpy.types.Object, tuple] = {}  # existing armatures: (action, slot, matrix) to restore
     last_for_rig: dict[bpy.types.Object, bpy.types.Action] = {}
@@ -285,7 +273,7 @@ def import_motions(
             assign_action(ob, action)
             ob.matrix_world = Matrix(placement_matrix(action).tolist())
     except Exception:
-        _remove_new(before)
+        remove_new_data(before)
         for ob, (action, slot, matrix) in touched.items():
             if ob.animation_data is not None:
                 ob.animation_data.action = action
