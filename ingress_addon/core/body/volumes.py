@@ -221,7 +221,12 @@ def clearances(
     parts: tuple[str, ...] | None = FRAME_PARTS,
     volumes: tuple[str, ...] | None = None,
 ) -> dict[tuple[str, str], np.ndarray]:
-    """(volume, part) -> (F,) clearance in metres; parts=None means every solid mock-up part."""
+    """(volume, part) -> (F,) clearance in metres; parts=None means every solid mock-up part.
+
+    The generator's and the plausibility checks' measure (door frame by default, the ground
+    included when asked): exact near a part (ternary search), a lower bound beyond FAR.  The
+    add-on's closest approach for reports, prediction, review and sweeps is
+    core.car.clearance.min_clearance (exact, obstacles only)."""
     boxes = part_boxes(layout, parts)
     out = {}
     for cap in body_volumes(positions, stature):
@@ -233,7 +238,8 @@ def clearances(
 
 
 def min_clearance(positions: np.ndarray, stature: float, layout: Layout, **kw) -> tuple[float, str, str, int]:
-    """(clearance, volume, part, frame) of the closest approach over the clip."""
+    """(clearance, volume, part, frame) of the closest approach over the clip, from ``clearances``
+    (door frame by default): the generator's check; not core.car.clearance.min_clearance."""
     best = (np.inf, "", "", -1)
     for (vol, part), c in clearances(positions, stature, layout, **kw).items():
         i = int(np.argmin(c))

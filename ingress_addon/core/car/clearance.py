@@ -8,6 +8,12 @@ Parts the person is meant to touch (the car floor and the seat) are in the table
 but the summary numbers (``min_clearance``, frames below a margin) look only at the *obstacles*
 by default: a buttock on the cushion is sitting, a head on the roof rail is a problem.
 Distances are in metres; negative = the volume's surface is inside the part by that much.
+
+``min_clearance`` is the one closest-approach number of the add-on (reports, prediction, review,
+sweeps): exact, and cheap on long motions because a per-frame lower bound (``clearance_bound``: each
+volume's bounding box to each part box) rules out most frames before the exact distances are taken.
+(core.body.volumes.clearances is the generator's and the plausibility checks' door-frame measure: a
+ternary search, exact only near the parts.)
 """
 
 from __future__ import annotations
@@ -28,6 +34,10 @@ EXCLUDED_PARTS: tuple[str, ...] = ("ground",)
 """Solid mock-up parts never measured (the feet stand on the ground)."""
 SUPPORT_PARTS: tuple[str, ...] = ("car_floor", "seat_cushion", "seat_back")
 """Parts the person is meant to touch; left out of the obstacle summary by default."""
+BOUND_BAND = 0.03
+"""``min_clearance`` first measures exactly the frames whose bound is within this many metres of the
+smallest bound (where the closest approach almost always is), then only the frames the best exact
+value found cannot rule out."""
 
 
 class ClearanceError(ValueError):
@@ -174,8 +184,70 @@ def clearance_table(positions: np.ndarray, stature: float, layout: Layout,
                           closest=closest)
 
 
+def _part_names(layout: Layout, parts: Sequence[str] | None) -> list[str]:
+    """The measured parts asked for (default: the obstacles); ClearanceError naming an unknown one."""
+    measured = measured_parts(layout)
+    if parts is None:
+        return [k for k in measured if k not in SUPPORT_PARTS]
+    unknown = [x for x in parts if x not in measured]
+    if unknown:
+        raise ClearanceError(f"no mock-up part {unknown[0]!r} (parts: {', '.join(measured)})")
+    return list(parts)
+
+
+def clearance_bound(positions: np.ndarray, stature: float, layout: Layout, joints: Sequence[str] = JOINTS,
+                    parts: Sequence[str] | None = None) -> np.ndarray:
+    """(F,) a lower bound of each frame's clearance to ``parts`` (default: the obstacles); inf where
+    no volume can be measured.
+
+    A capsule's axis lies inside its axis-aligned bounding box, so the distance between that box and
+    a part's box, minus the radius, is never more than the exact clearance; it costs no search.
+    """
+    p = canonical_positions(positions, joints)
+    boxes = measured_parts(layout)
+    names = _part_names(layout, parts)
+    if not names:
+        return np.full(p.shape[0], np.inf)
+    lo = np.array([boxes[k][0] for k in names])
+    hi = np.array([boxes[k][1] for k in names])
+    caps = body_volumes(p, stature)
+    a = np.stack([c.a for c in caps], axis=1)  # (F, C, 3)
+    b = np.stack([c.b for c in caps], axis=1)
+    radii = np.array([c.radius for c in caps])
+    c_lo, c_hi = np.minimum(a, b)[:, :, None], np.maximum(a, b)[:, :, None]
+    gap = np.maximum(np.maximum(lo - c_hi, c_lo - hi), 0.0)  # (F, C, P, 3)
+    bound = np.linalg.norm(gap, axis=-1) - radii[None, :, None]
+    return np.where(np.isfinite(bound), bound, np.inf).min(axis=(1, 2))
+
+
 def min_clearance(positions: np.ndarray, stature: float, layout: Layout, joints: Sequence[str] = JOINTS,
                   parts: Sequence[str] | None = None) -> tuple[float, str, str, int]:
     """(metres, body volume, mock-up part, frame index) of the closest approach to an obstacle
-    (``parts`` to choose others, e.g. the seat)."""
-    return clearance_table(positions, stature, layout, joints).worst(parts)
+    (``parts`` to choose others, e.g. the seat).
+
+    The same answer as ``clearance_table(...).worst(parts)`` over every frame (ties: the first
+    frame), measured exactly only on the frames whose ``clearance_bound`` can still beat it.
+    """
+    if not limits.SKELETON_HEIGHT.contains(float(stature)):
+        raise ClearanceError(f"stature {stature!r} m: expected {limits.SKELETON_HEIGHT.describe()}")
+    p = canonical_positions(positions, joints)
+    names = _part_names(layout, parts)
+    if not names:
+        raise ClearanceError("no mock-up part to measure")
+    bound = clearance_bound(p, stature, layout, parts=names)
+    finite = np.isfinite(bound)
+    if not finite.any():
+        raise ClearanceError("no frame could be measured")
+    best = (np.inf, "", "", -1)
+    first = np.flatnonzero(finite & (bound <= bound[finite].min() + BOUND_BAND))
+    rest = np.ones(len(bound), bool)
+    rest[first] = False
+    for frames in (first, None):
+        if frames is None:  # 1e-9: a bound equal to the exact value may round a hair above it
+            frames = np.flatnonzero(rest & (bound <= best[0] + 1e-9))
+        if frames.size == 0:
+            continue
+        dist, volume, part, k = clearance_table(p[frames], stature, layout, parts=names).worst(names)
+        if dist < best[0] or (dist == best[0] and frames[k] < best[3]):
+            best = (dist, volume, part, int(frames[k]))
+    return best
