@@ -30,6 +30,7 @@ def marker_name(event: str) -> str:
 
 
 def store_detection(action: bpy.types.Action, result) -> None:
+    """Replace the motion's events by a detection (an EventResult): frames, confidences, problems."""
     ing = action.ingress
     edit_guard.busy = True
     try:
@@ -49,6 +50,7 @@ def store_detection(action: bpy.types.Action, result) -> None:
 
 
 def after_event_change(action: bpy.types.Action, edited: bool) -> None:
+    """After a hand edit: re-check the events, count the change, redraw the markers where shown."""
     ing = action.ingress
     ing.problems = "\n".join(check_events(event_frames(action), ing.frames))
     ing.event_version += 1
