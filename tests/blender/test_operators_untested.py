@@ -41,12 +41,12 @@ def _crown(ob) -> float:
 
 @pytest.fixture
 def trained_scene():
-    from ingress_addon.blender import library, map_model
+    from ingress_addon.blender import library_import, map_model
 
     files = [CLIPS / f"{s}.bvh" for s in TRAIN]
     if not all(f.is_file() for f in files):
         pytest.skip("sample clips missing")
-    library.import_motions(bpy.context.scene, [str(f) for f in files])
+    library_import.import_motions(bpy.context.scene, [str(f) for f in files])
     assert bpy.ops.ingress.train_map() == {"FINISHED"}
     return map_model.load_map(bpy.context.scene)
 
@@ -110,14 +110,14 @@ def test_build_manikin_refuses_a_foreign_object_of_its_name():
 # ------------------------------------------------------------------------------------------
 
 def test_cancel_training_operator_stops_the_job_and_keeps_the_map(trained_scene):
-    from ingress_addon.blender import library, ops_train
+    from ingress_addon.blender import library, motion_events, ops_train
 
     scene = bpy.context.scene
     before = (scene.ingress.map.model_json, scene.ingress.map.model_token)
     assert bpy.ops.ingress.cancel_training.poll() is False  # no job: nothing to cancel
     # a change that makes the map stale, so a job that is not cancelled would train a new one
     action = library.library_actions()[0]
-    library.set_event(action, "foot1_off", library.event_frames(action)["foot1_off"] + 1)
+    motion_events.set_event(action, "foot1_off", library.event_frames(action)["foot1_off"] + 1)
     job = ops_train.TrainJob(scene)
     ops_train._state["job"] = job
     try:

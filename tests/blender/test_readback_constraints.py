@@ -29,13 +29,13 @@ def _blender_points(ob, frames) -> dict[str, np.ndarray]:
 
 @pytest.fixture
 def motion():
-    from ingress_addon.blender import library
+    from ingress_addon.blender import active_motion, library_import
 
     if not CLIP.is_file():
         pytest.skip(f"sample clip missing: {CLIP}")
-    action = library.import_motions(bpy.context.scene, [str(CLIP)])[0]
+    action = library_import.import_motions(bpy.context.scene, [str(CLIP)])[0]
     ob = action.ingress.armature
-    library.set_active_motion(bpy.context.scene, action)
+    active_motion.set_active_motion(bpy.context.scene, action)
     return action, ob
 
 
@@ -46,11 +46,11 @@ def _frames(action) -> np.ndarray:
 
 def test_plain_rig_reads_back_as_blender_evaluates_it(motion):
     """The baseline: without constraints the numpy FK is Blender's pose to 1e-5 m."""
-    from ingress_addon.blender import library
+    from ingress_addon.blender import motion_read
 
     action, ob = motion
     frames = _frames(action)
-    ours = library.pose_points(ob, action, frames)
+    ours = motion_read.pose_points(ob, action, frames)
     theirs = _blender_points(ob, frames)
     worst = max(np.abs(ours[k] - theirs[k]).max() for k in theirs)
     assert worst < 1e-5, worst
@@ -58,11 +58,11 @@ def test_plain_rig_reads_back_as_blender_evaluates_it(motion):
 
 @pytest.mark.parametrize("kind", ["COPY_ROTATION", "IK"])
 def test_constrained_rig_reads_back_as_blender_evaluates_it(motion, kind):
-    from ingress_addon.blender import library
+    from ingress_addon.blender import motion_read
 
     action, ob = motion
     frames = _frames(action)
-    plain = library.pose_points(ob, action, frames)
+    plain = motion_read.pose_points(ob, action, frames)
     if kind == "COPY_ROTATION":
         # the left forearm copies the right forearm's rotation: the left hand moves elsewhere
         con = ob.pose.bones["LeftForeArm"].constraints.new("COPY_ROTATION")
@@ -87,13 +87,13 @@ def test_constrained_rig_reads_back_as_blender_evaluates_it(motion, kind):
     scene.frame_set(7)
     ob.hide_viewport = True
     ob.animation_data.action = None
-    ours = library.pose_points(ob, action, frames)
+    ours = motion_read.pose_points(ob, action, frames)
     assert (scene.frame_current, ob.hide_viewport, ob.animation_data.action) == (7, True, None)
     worst = max(np.abs(ours[k] - theirs[k]).max() for k in theirs)
     assert worst < 1e-5, f"{kind}: read-back {worst * 1000:.1f} mm from Blender's pose"
     ob.hide_viewport = False
     # and the motion the map trains on (mapped joints, add-on frame) follows the constrained pose
-    m = library.motion_positions(action)
+    m = motion_read.motion_positions(action)
     world = np.array(ob.matrix_world)
     idx = (frames - action.ingress.frame_start).astype(int)
     joint = m.joints.index("ankle_r" if kind == "IK" else "wrist_l")
