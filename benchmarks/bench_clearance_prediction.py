@@ -3,7 +3,7 @@
 For each held-out trial: predict the motion for its car, strategy and subject (the subject's own body)
 without that trial, and compare the predicted motion's minimum clearance to the door frame and roof
 (every obstacle of the mock-up: roof rail, pillars, sill, roof, cant rail; core.review.sweep's
-obstacle_minimum) and the head's (roof rail, cant rail, roof) with the trial's own.
+core.car.clearance.min_clearance) and the head's (roof rail, cant rail, roof) with the trial's own.
 
 * leave-one-car-out: train on the other cars only (library, GP kernel, motion map); methods:
   prediction (the GP over layout space), nearest captured car, map centre (map synthesis at the
@@ -29,8 +29,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from ingress_addon.core.body.skeleton import Motion  # noqa: E402
+from ingress_addon.core.car.clearance import min_clearance  # noqa: E402
 from ingress_addon.core.map.motion_map import build_training_set, entry_from_motion, train_map  # noqa: E402
-from ingress_addon.core.review.sweep import head_clearance, obstacle_minimum  # noqa: E402
+from ingress_addon.core.review.sweep import head_clearance  # noqa: E402
 from ingress_addon.core.synthesis import predict as core_predict  # noqa: E402
 from ingress_addon.core.synthesis.synthesizer import synthesize_weighted  # noqa: E402
 
@@ -38,7 +39,7 @@ MEASURES = ("frame_and_roof", "head")
 
 
 def clearances(positions: np.ndarray, stature: float, layout) -> dict[str, float]:
-    return {"frame_and_roof": obstacle_minimum(positions, stature, layout)[0],
+    return {"frame_and_roof": min_clearance(positions, stature, layout)[0],
             "head": head_clearance(positions, stature, layout)}
 
 

@@ -12,6 +12,7 @@ import pytest
 from ingress_addon.core.body.skeleton import JOINTS
 from ingress_addon.core.body.volumes import clearances
 from ingress_addon.core.car import layout as core_layout
+from ingress_addon.core.car.clearance import SUPPORT_PARTS, measured_parts
 from ingress_addon.core.review import sweep as core_sweep
 from ingress_addon.core.synthesis import predict as core_predict
 
@@ -105,8 +106,10 @@ def test_design_summary_uses_the_review_modules(library):
     assert core_sweep.summarise(bent)["peak_neck_flexion_deg"] == pytest.approx(bend_deg, abs=1e-6)
 
 
-def test_obstacle_minimum_on_few_frames_equals_every_frame(library):
-    from ingress_addon.core.car.clearance import min_clearance
+def test_the_rows_closest_approach_on_few_frames_equals_every_frame(library):
+    """The row's clearance (core.car.clearance.min_clearance, exact on the frames its bound cannot rule
+    out) against the exact table over every frame, on synthesised designs near and far from obstacles."""
+    from ingress_addon.core.car.clearance import clearance_table, min_clearance
 
     predictor = core_predict.Predictor(library)
     cases = [(0.70, 0.05, "A_head_first", 1.86), (1.10, -0.05, "B_hips_first", 1.52),
@@ -114,7 +117,8 @@ def test_obstacle_minimum_on_few_frames_equals_every_frame(library):
     for k, (d, s, strategy, stature) in enumerate(cases):
         lay = core_layout.with_values(core_layout.preset("car1_small_wagon"), d=d, s=s)
         p = core_sweep.predict_design(predictor, core_sweep.Design(k, lay, strategy, stature)).positions
-        assert core_sweep.obstacle_minimum(p, stature, lay) == min_clearance(p, stature, lay)
+        obstacles = [k for k in measured_parts(lay) if k not in SUPPORT_PARTS]
+        assert min_clearance(p, stature, lay) == clearance_table(p, stature, lay, parts=obstacles).worst()
 
 
 def test_run_resume_merge_and_heat_map(tmp_path, library):

@@ -42,8 +42,7 @@ from .. import limits
 from ..atomic import replacing, write_bytes
 from ..body.angles import joint_angles
 from ..body.skeleton import JOINTS
-from ..body.volumes import body_volumes
-from ..car.clearance import SUPPORT_PARTS, clearance_table, measured_parts
+from ..car.clearance import clearance_table, measured_parts, min_clearance
 from ..car.layout import LENGTH_FIELDS, Layout, LayoutError, from_dict, validate
 from ..synthesis.predict import Library, Prediction, Predictor, seat_key
 
@@ -53,8 +52,6 @@ SWEEP_FPS = 12.0
 """Frame rate of the predicted motions a sweep evaluates (the clip is ~4-5 s: ~55 frames, every
 frame through the constraint step and the clearance; the review of a design renders at full rate)."""
 HEAD_PARTS = ("roof_rail", "roof_side", "roof")
-PREFILTER_BAND = 0.03
-"""obstacle_minimum measures exactly first the frames whose lower bound is within this (m) of the lowest."""
 
 DESIGN_COLUMNS = ("design", "strategy", "stature") + tuple(LENGTH_FIELDS)
 RESULT_COLUMNS = (
@@ -290,44 +287,9 @@ def head_clearance(positions: np.ndarray, stature: float, layout: Layout) -> flo
     return float(np.nanmin(table.distance))
 
 
-def obstacle_minimum(positions: np.ndarray, stature: float, layout: Layout) -> tuple[float, str, str, int]:
-    """core.car.clearance.min_clearance (metres, volume, part, frame), measured only on the frames that can
-    hold it.
-
-    A lower bound per frame (each volume's bounding box to each obstacle box, minus its radius) is
-    cheap; the exact clearance (core.car.clearance) is then taken on the frames whose bound is below the
-    best exact value found, nearest first, so the answer is the same as over every frame.
-    """
-    boxes = measured_parts(layout)
-    obstacles = [k for k in boxes if k not in SUPPORT_PARTS]
-    lo = np.array([boxes[k][0] for k in obstacles])
-    hi = np.array([boxes[k][1] for k in obstacles])
-    caps = body_volumes(positions, stature)
-    a = np.stack([c.a for c in caps], axis=1)  # (F, C, 3)
-    b = np.stack([c.b for c in caps], axis=1)
-    r = np.array([c.radius for c in caps])
-    c_lo, c_hi = np.minimum(a, b)[:, :, None], np.maximum(a, b)[:, :, None]
-    gap = np.maximum(np.maximum(lo - c_hi, c_lo - hi), 0.0)  # (F, C, K, 3)
-    bound = (np.linalg.norm(gap, axis=-1) - r[None, :, None]).min(axis=(1, 2))  # (F,)
-    best = (math.inf, "", "", -1)
-    # first the frames nearest by the bound, then (at most once more) every frame the bound cannot rule out
-    first = np.flatnonzero(bound <= bound.min() + PREFILTER_BAND)
-    for frames in (first, None):
-        if frames is None:
-            rest = np.ones(len(bound), bool)
-            rest[first] = False
-            frames = np.flatnonzero(rest & (bound < best[0]))
-        if frames.size == 0:
-            continue
-        dist, body, part, k = clearance_table(positions[frames], stature, layout, parts=obstacles).worst()
-        if dist < best[0] or (dist == best[0] and frames[k] < best[3]):
-            best = (dist, body, part, int(frames[k]))
-    return best
-
-
 def summarise(pred: Prediction) -> dict[str, Any]:
     """The per-design numbers of the CSV from one prediction (review issue's clearance and angles)."""
-    dist, body, part, frame = obstacle_minimum(pred.positions, pred.stature, pred.layout)
+    dist, body, part, frame = min_clearance(pred.positions, pred.stature, pred.layout)
     angles = joint_angles(pred.positions)
     return {
         "min_clearance_m": dist,
