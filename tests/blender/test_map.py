@@ -74,7 +74,7 @@ def test_train_synchronously_in_background(motions):
     # events detected), not through Blender's importer and the F-curve read-back; strategy
     # accuracy proves little here (2-D PCA also reaches 100 % on these clips).  1e-4: the actions'
     # float32 keys (~1e-7 relative) moved through unit vectors, far below any real difference
-    from ingress_addon.cli.train import load_entries
+    from ingress_addon.core.map.training import load_entries
 
     g = mmap.model
     fitted = mmap.unscale_features(g.train * g.scale + g.mean)
