@@ -126,18 +126,28 @@ def clip(name: str) -> dict:
     return {"bvh": bvh, "truth": side, "p": p, "layout": layout, "res": res, "local": local}
 
 
-def _failed(name: str) -> list[str]:
-    """The checks the generator recorded as failed for this clip (its best draw failed them)."""
-    return clip(name)["truth"].get("failed_checks", [])
-
-
 def _expect(name: str, key: str) -> None:
-    """The check passes, unless the clip's record says it fails: then it must fail (the record is true)."""
-    ok = clip(name)["res"][key]["ok"]
-    if key in _failed(name):
-        assert not ok, f"{name}: recorded as failing {key}, but it passes"
-    else:
-        assert ok, _msg(name, key)
+    """The check passes; a clip whose record says it fails is a strict xfail (``_clips``), never a pass."""
+    assert clip(name)["res"][key]["ok"], _msg(name, key)
+
+
+def _recorded_failures(name: str) -> list[str]:
+    """The sidecar's failed_checks, read without running the checks (collection time)."""
+    return json.loads((DATA / "clips" / f"{name}.json").read_text()).get("failed_checks", [])
+
+
+def _clips(key: str) -> list:
+    """Every clip for the check ``key``; one whose sidecar records it as failing that check is a strict
+    xfail with the record as its reason: it is counted and listed by the test command, and turns the
+    run red the day it passes (then its record is stale) -- it never passes as if it were sound."""
+    out = []
+    for name in CLIPS:
+        if key in _recorded_failures(name):
+            out.append(pytest.param(name, marks=pytest.mark.xfail(
+                strict=True, reason=f"sample data v2 fails its own {key} check (recorded in failed_checks)")))
+        else:
+            out.append(name)
+    return out
 
 
 def _msg(name: str, key: str) -> str:
@@ -203,12 +213,12 @@ def test_round_trip_project_reader(name):
 
 
 # --- physical checks on every clip --------------------------------------------------------------
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("links"))
 def test_link_lengths_constant(name):
     _expect(name, "links")
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("body"))
 def test_body_volumes_against_every_mockup_part(name):
     """Seat cushion, backrest, car floor, sill, door frame, roof, ground: at most 5 mm into any."""
     _expect(name, "body")
@@ -216,48 +226,49 @@ def test_body_volumes_against_every_mockup_part(name):
                                                         "roof_rail", "pillar_front", "pillar_rear", "roof"}
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("frame_clearance"))
 def test_door_frame_and_roof_passed_without_touching(name):
     _expect(name, "frame_clearance")
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("headroom"))
 def test_head_stays_under_the_roof(name):
     _expect(name, "headroom")
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("feet"))
 def test_feet_penetration_and_slide(name):
     _expect(name, "feet")
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("seated"))
 def test_final_posture_seated(name):
     _expect(name, "seated")
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("angles"))
 def test_joint_angles_in_normal_ranges(name):
     _expect(name, "angles")
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("smooth"))
 def test_smooth(name):
     _expect(name, "smooth")
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("events"))
 def test_events_hold_at_truth_frames(name):
     _expect(name, "events")
 
 
-@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("name", _clips("strategy"))
 def test_strategy_order(name):
     _expect(name, "strategy")
 
 
 def test_summary_numbers(capsys):
-    """Worst values over the whole set (printed with -s; always passes if the per-clip tests do)."""
+    """Worst values over the whole set, printed; the links hold exactly on every clip (a BVH of one rigid
+    skeleton cannot stretch a link)."""
     worst = {"clearance_mm": 1e9, "slide_mm": 0.0, "penetration_mm": -1e9, "headroom_seated_mm": 1e9,
              "link_spread_mm": 0.0, "accel": 0.0}
     where = {}
