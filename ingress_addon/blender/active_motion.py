@@ -11,7 +11,8 @@ from mathutils import Matrix
 
 from ..core.io.units import Offset
 from ..core.io.units import placement_matrix as core_placement
-from .library import assign_action, library_actions, library_settings, motion_and_armature, placement_matrix
+from . import compat
+from .library import library_actions, library_settings, motion_and_armature, placement_matrix
 from .motion_events import redetect_events, sync_markers_from_events
 
 
@@ -25,7 +26,7 @@ def set_active_motion(scene: bpy.types.Scene, action: bpy.types.Action) -> None:
     for other in {a.ingress.armature for a in library_actions()} - {ob, None}:
         other.hide_viewport = other.hide_render = True
     ob.hide_viewport = ob.hide_render = False
-    assign_action(ob, action)
+    compat.assign_action(ob, action)
     ob.matrix_world = Matrix(placement_matrix(action).tolist())
     fps = ing.fps
     if fps > 0:

@@ -26,7 +26,6 @@ from ..core.body.skeleton import EVENTS
 from ..core.car import layout as core_layout
 from ..core.car.layout import Layout
 from ..core.io.units import Offset
-from . import compat
 
 SOURCE_PROP = "ingress_source"
 """Custom property on C3D / scene-action motions: JSON of the marker set and joint-centre methods."""
@@ -77,8 +76,6 @@ def placement_matrix(action: bpy.types.Action) -> np.ndarray:
     return np.array(action.ingress.placement, dtype=float).reshape(4, 4)
 
 
-assign_action = compat.assign_action
-"""Play an action on an object (on slotted versions with its first slot): blender/compat.py."""
 
 
 def event_frames(action: bpy.types.Action) -> dict[str, int | None]:

@@ -30,7 +30,6 @@ from .library import (
     SKELETON_PROP,
     SOURCE_PROP,
     LibraryError,
-    assign_action,
     library_actions,
     placement_matrix,
     remove_new_data,
@@ -270,7 +269,7 @@ def import_motions(
             if progress is not None:
                 progress(len(captures) + len(created), total)
         for ob, action in last_for_rig.items():
-            assign_action(ob, action)
+            compat.assign_action(ob, action)
             ob.matrix_world = Matrix(placement_matrix(action).tolist())
     except Exception:
         remove_new_data(before)

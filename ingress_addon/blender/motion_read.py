@@ -2,7 +2,7 @@
 
 ``motion_positions(action)`` -> core Motion (metres, Z up) by the core's forward kinematics
 (core/body/kinematics.py, the same code as for BVH files): equal to the core's own conversion of
-the file (tests: 1e-4 m).  ``pose_points`` gives every bone's head and tail; ``action_fcurves`` the
+the file (tests: 1e-4 m).  ``pose_points`` gives every bone's head and tail; ``compat.action_fcurves`` the
 F-curves on every Blender version (legacy list or slotted channel bags).
 """
 
@@ -18,9 +18,6 @@ from ..core.body import kinematics
 from ..core.body.skeleton import JOINTS, Motion
 from . import compat
 from .library import LibraryError, motion_and_armature, placement_matrix
-
-action_fcurves = compat.action_fcurves
-"""The action's F-curves on every Blender version (legacy list, or slotted channel bags)."""
 
 _PATH = re.compile(r'^pose\.bones\["((?:[^"\\]|\\.)*)"\]\.(location|rotation_euler|rotation_quaternion|'
                    r'scale|rotation_axis_angle)$')
@@ -83,7 +80,7 @@ def pose_points(ob: bpy.types.Object, action: bpy.types.Action, frames: np.ndarr
         return _evaluated_points(ob, action, np.asarray(frames, dtype=float))
     arm = ob.data
     curves: dict[tuple[str, str], dict[int, object]] = {}
-    for fc in action_fcurves(action):
+    for fc in compat.action_fcurves(action):
         m = _PATH.match(fc.data_path)
         if m:
             bone = m.group(1).replace('\\"', '"').replace("\\\\", "\\")

@@ -22,7 +22,7 @@ from ..core.body.angles import AngleError, joint_angles
 from ..core.car.clearance import ClearanceError, ClearanceTable, clearance_table
 from ..core.review.clip import VIEWS, ReviewError, ReviewMotion
 from ..core.review.report import DEFAULT_MARGIN, ReportError, write_report
-from . import library, motion_read, props
+from . import compat, library, motion_read, props
 from . import render as review_render
 
 WORST_MARKER = review_render.WORST_MARKER
@@ -95,7 +95,7 @@ _cache: dict[str, tuple[tuple, ClearanceTable, dict]] = {}
 def _key(action: bpy.types.Action) -> tuple:
     ing = action.ingress
     return (ing.event_version, tuple(ing.placement), ing.layout_json, ing.frames, ing.stature,
-            len(motion_read.action_fcurves(action)))
+            len(compat.action_fcurves(action)))
 
 
 def active_action(scene: Any) -> bpy.types.Action | None:

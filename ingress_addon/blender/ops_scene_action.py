@@ -23,7 +23,7 @@ from ..core.car.layout import LayoutError
 from ..core.io.bvh import END_SITE_SUFFIX
 from ..core.io.capture import capture_from_joints
 from ..core.io.naming import MappingError, map_skeleton
-from . import library, library_import, motion_read
+from . import compat, library, library_import
 from .ops_import import SCENE_LAYOUT, _layout_items
 
 ARM_JOINTS = tuple(j for j in JOINTS if j.startswith(("shoulder", "elbow", "wrist")))
@@ -39,7 +39,7 @@ thighs hang from ORG-spine rather than from a deform bone, so the name rules can
 
 
 def _key_count(action: bpy.types.Action) -> int:
-    return sum(len(fc.keyframe_points) for fc in motion_read.action_fcurves(action))
+    return sum(len(fc.keyframe_points) for fc in compat.action_fcurves(action))
 
 
 def bone_points(ob: bpy.types.Object) -> tuple[list[str], list[int], np.ndarray]:

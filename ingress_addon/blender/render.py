@@ -39,7 +39,6 @@ from ..core.review import clip as review
 from . import compat, mockup_scene
 from . import manikin as manikin_scene
 from .motion_events import marker_name
-from .motion_read import action_fcurves
 
 BODY_COLLECTION = "Ingress Review Body"
 TAG_BODY = "ingress_review_body"
@@ -177,7 +176,7 @@ def key_object(ob: bpy.types.Object, channels: dict[str, np.ndarray], frame_star
         ob.keyframe_insert(path, frame=frame_start)
     action = ob.animation_data.action
     action.name = ob.name
-    for fc in action_fcurves(action):
+    for fc in compat.action_fcurves(action):
         values = channels[fc.data_path][:, fc.array_index]
         n = len(values)
         kp = fc.keyframe_points

@@ -11,7 +11,7 @@ import bpy
 import pytest
 from _live_standins import BLF, GPU, Region, Screen, Workspace, context, event, quad_view, view3d
 
-from ingress_addon.blender import map_model, ops_map, ops_synthesis
+from ingress_addon.blender import compat, map_model, ops_map, ops_synthesis
 from ingress_addon.core.plot import map_overlay, map_raster
 
 pytestmark = pytest.mark.usefixtures("addon")
@@ -213,7 +213,7 @@ def test_drag_is_coalesced_preview_then_full_on_release(mmap, deferred, monkeypa
     assert runs == [(pytest.approx(latest), True)]
     action = bpy.data.actions[ops_synthesis.settings(scene).last_action]
     assert action["ingress_preview"]
-    fc = ops_synthesis.motion_read.action_fcurves(action)[0]
+    fc = compat.action_fcurves(action)[0]
     keys = [k.co[0] for k in fc.keyframe_points]
     assert keys == list(ops_synthesis.preview_rows(scene.frame_end) + 1.0)  # every 3rd and the last
     session.modal(ctx, event("LEFTMOUSE", "RELEASE", x, y))

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from ingress_addon.blender import (
+    compat,
     library_import,
     map_model,
-    motion_read,
     ops_import,
     ops_predict,
     ops_synthesis,
@@ -93,7 +93,7 @@ def test_predict_live_slider_is_coalesced(monkeypatch):
     assert bpy.ops.ingress.predict() == {"FINISHED"}
     group = ops_predict.settings(scene)
     action = bpy.data.actions[group.last_action]
-    full_keys = len(motion_read.action_fcurves(action)[0].keyframe_points)
+    full_keys = len(compat.action_fcurves(action)[0].keyframe_points)
     clearance, layout_before = group.clearance, action["ingress_layout"]
     clock = [50.0]
     live = ops_predict.LIVE
@@ -110,7 +110,7 @@ def test_predict_live_slider_is_coalesced(monkeypatch):
         assert runs == [] and bpy.app.timers.is_registered(live._tick)
         assert live.tick() == live.settle and runs == [True]
         assert action["ingress_preview"]
-        assert len(motion_read.action_fcurves(action)[0].keyframe_points) < full_keys
+        assert len(compat.action_fcurves(action)[0].keyframe_points) < full_keys
         assert group.clearance == clearance  # the preview does not recompute the clearance
         clock[0] += 2 * live.settle
         assert live.tick() is None and runs == [True, False]

@@ -137,15 +137,15 @@ def test_bad_input_leaves_the_scene_untouched():
     assert _state() == before
     scene = _setup()
     assert bpy.ops.ingress.predict() == {"FINISHED"}
-    from ingress_addon.blender import motion_read
+    from ingress_addon.blender import compat
 
     action = _rig().ob.animation_data.action
-    keys = [tuple(k.co) for k in motion_read.action_fcurves(action)[0].keyframe_points]
+    keys = [tuple(k.co) for k in compat.action_fcurves(action)[0].keyframe_points]
     before = _state()
     props.settings(scene).headliner = 0.9  # not a valid layout: the live update refuses, nothing changes
     assert "headliner" in ops_predict.settings(scene).last_message
     assert _state() == before
-    assert [tuple(k.co) for k in motion_read.action_fcurves(action)[0].keyframe_points] == keys
+    assert [tuple(k.co) for k in compat.action_fcurves(action)[0].keyframe_points] == keys
     with pytest.raises(RuntimeError, match="headliner"):
         bpy.ops.ingress.predict()
     assert _state() == before

@@ -127,11 +127,11 @@ def trained_scene():
 
 
 def _synth_state(scene):
-    from ingress_addon.blender import ops_synthesis
+    from ingress_addon.blender import compat, ops_synthesis
 
     name = ops_synthesis.settings(scene).last_action
     action = bpy.data.actions.get(name)
-    fcurves = ops_synthesis.motion_read.action_fcurves(action) if action is not None else []
+    fcurves = compat.action_fcurves(action) if action is not None else []
     keys = [tuple(k.co[1] for k in fc.keyframe_points[:40]) for fc in fcurves[:6]]
     return name, keys
 
